@@ -1,0 +1,25 @@
+"""The array as data: definitions, TOML I/O, lattice builder."""
+
+from ._definition import (
+    DOF_NAMES as DOF_NAMES,
+    ArrayDefinition as ArrayDefinition,
+    ArrayDefinitionError as ArrayDefinitionError,
+    Environment as Environment,
+    Float as Float,
+    FloatType as FloatType,
+    Hole as Hole,
+    MooringLine as MooringLine,
+    Rope as Rope,
+)
+from ._lattice import (
+    corner_holes as corner_holes,
+    lattice_array as lattice_array,
+    reference_float_type as reference_float_type,
+)
+from ._toml import (
+    array_from_dict as array_from_dict,
+    array_to_dict as array_to_dict,
+    default_array as default_array,
+    load_array as load_array,
+    save_array as save_array,
+)
