@@ -10,6 +10,8 @@ from ._build import (
     default_omegas as default_omegas,
     load_database as load_database,
     rigid_body_inertia as rigid_body_inertia,
+    shipped_database as shipped_database,
+    hydrostatic_stiffness as hydrostatic_stiffness,
 )
 from ._convention import PHASE_CONVENTION as PHASE_CONVENTION, from_capytaine as from_capytaine
 from ._database import HydroDatabase as HydroDatabase, HydroDatabaseError as HydroDatabaseError

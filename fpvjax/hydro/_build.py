@@ -38,7 +38,7 @@ class HydroSettings:
     """What determines a database besides the array.
 
     Attributes:
-        panel_size: largest panel edge [m]; 3 mm default from the mesh-convergence
+        panel_size: largest panel edge [m]; 4 mm default from the mesh-convergence
             study (``benchmarks/hydro_build.py``).
         omegas: finite angular frequencies [rad/s].
         headings_deg: wave headings [deg].
@@ -50,7 +50,7 @@ class HydroSettings:
         drift: also compute per-float mean drift coefficients.
     """
 
-    panel_size: float = 0.003
+    panel_size: float = 0.004
     omegas: tuple[float, ...] = dataclasses.field(default_factory=default_omegas)
     headings_deg: tuple[float, ...] = DEFAULT_HEADINGS_DEG
     interaction: str = "full"
@@ -240,6 +240,11 @@ def _fpvjax_version() -> str:
 
 def _shipped_path() -> Path:
     return Path(str(resources.files("fpvjax.data").joinpath(SHIPPED_DATABASE)))
+
+
+def shipped_database() -> HydroDatabase:
+    """The database shipped for the default array (no BEM run, no cache lookup)."""
+    return HydroDatabase.from_netcdf(_shipped_path())
 
 
 def load_database(

@@ -59,7 +59,7 @@ def float_lid_mesh(ft: FloatType, center_xy: tuple[float, float], panel_size: fl
         size=(ft.length, ft.width),
         resolution=(nx, ny),
         center=(center_xy[0], center_xy[1], 0.0),
-        normal=(0.0, 0.0, 1.0),
+        normal=(0.0, 0.0, -1.0),
         name=f"{name}_lid",
     )
 
