@@ -19,18 +19,19 @@ at once:
    Kristiansen & Egeland 2005, Taghipour et al. 2008), the discrete poles are
    mapped to continuous time by the matrix logarithm, and any pole with a
    non-negative real part is reflected into the left half-plane (stability).
-3. With the poles fixed, the output matrix :math:`C_r` is re-fitted by linear least
-   squares to the database's complex :math:`K(i\omega)` over the database band, so
+3. With the poles fixed, :math:`C_r` and :math:`B_r` are re-fitted by alternating
+   linear least squares to the database's complex :math:`K(i\omega)` over the band, so
    the model matches both :math:`B(\omega)` and :math:`A(\omega) - A_\infty` there.
 
 DOFs are scaled by :math:`1/\sqrt{\max_\omega B_{ii}}` before the fit, so that
 rotations (rad) and translations (m) weigh alike; the reported errors are relative
 Frobenius norms over the band in this scaling.  The order is the smallest of a
-ladder of candidate orders that meets ``tolerance`` for both B and A - A_inf and is
-passive: where the Hermitian part of the fitted :math:`K(i\omega)` has a negative
-eigenvalue anywhere from 0 to 3 omega_max, the smallest diagonal instantaneous
-damping D that removes it is added (in the scaled coordinates; typically < 0.5 %
-of the largest damping), so energy can only leave the floats through radiation.
+ladder of candidate orders that meets ``tolerance`` for both B and A - A_inf, and
+then made passive: the smallest change of :math:`C_r` (in the data-fit metric)
+that makes the Hermitian part of :math:`\hat K(i\omega)` positive semi-definite
+from 0 to 3 omega_max (residue perturbation, Gustavsen & Semlyen 2001), so energy
+can only leave the floats through radiation.  The database's own margin is
+reported beside the fit's, since the BEM's B is itself slightly indefinite.
 """
 
 from __future__ import annotations
@@ -51,33 +52,32 @@ class RadiationFit:
 
     Attributes:
         a: (nr, nr) state matrix [1/s]; b: (nr, n) input matrix; c: (n, nr) output matrix.
-        d: (n, n) diagonal, non-negative instantaneous damping that makes the model
-            passive (zero where the fit already is); F_mem = -(C z + D v).
         order: nr.
         error_damping: relative error in B(omega) over the database band.
         error_added_mass: relative error in A(omega) - A_inf over the band.
         max_real_pole: largest real part of the poles [1/s] (< 0: stable).
         passivity_margin: smallest eigenvalue of the Hermitian part of the scaled
-            fitted K(i omega) (with D) from 0 to 3 omega_max, relative to the largest
+            fitted K(i omega) from 0 to 3 omega_max, relative to the largest
             (>= 0: passive).
+        data_passivity_margin: the same for the database's (symmetrised) B(omega).
     """
 
     a: np.ndarray
     b: np.ndarray
     c: np.ndarray
-    d: np.ndarray
     order: int
     error_damping: float
     error_added_mass: float
     max_real_pole: float
     passivity_margin: float
+    data_passivity_margin: float
 
     def transfer(self, omega) -> np.ndarray:
         """Fitted :math:`K(i\\omega)`, shape (n_omega, n, n)."""
-        return _transfer(self.a, self.b, self.c, np.atleast_1d(omega)) + self.d[None]
+        return _transfer(self.a, self.b, self.c, np.atleast_1d(omega))
 
     def summary(self) -> dict:
-        return {k: v for k, v in dataclasses.asdict(self).items() if k not in ("a", "b", "c", "d")}
+        return {k: v for k, v in dataclasses.asdict(self).items() if k not in ("a", "b", "c")}
 
 
 def _transfer(a, b, c, omega):
@@ -149,7 +149,7 @@ def _resolvent(a, omega):
     lam, vec = np.linalg.eig(a)
     vinv = np.linalg.inv(vec)
     d = 1.0 / (1j * omega[:, None] - lam[None, :])
-    return np.einsum("ik,wk,kj->wij", vec, d, vinv)
+    return (vec[None] * d[:, None, :]) @ vinv[None]
 
 
 def _lstsq_real(design, target):
@@ -171,6 +171,41 @@ def _refine(a, b, c, omega, k_data, iterations=4):
     return b, c
 
 
+def _enforce_passivity(a, b, c, omega, check, iterations: int = 30, margin: float = 1e-6):
+    """Smallest change of C (in the data-fit metric) that makes Re K(i w) PSD on ``check``.
+
+    Residue perturbation with linearised eigenvalue constraints (Gustavsen & Semlyen
+    2001): for every negative eigenpair (lambda, u) of the Hermitian part at a check
+    frequency, require Re(u^H dC G u) = -lambda + margin, and pick the dC of least
+    sum_w ||dC G(w)||_F^2 over the database band by the minimum-norm formula in that
+    metric.  Repeated until no eigenvalue is negative.
+    """
+    g_band = _resolvent(a, omega) @ b[None]  # (nw, nr, n)
+    gram = np.einsum("wri,wsi->rs", g_band, g_band.conj()).real
+    gram += 1e-12 * np.trace(gram) / gram.shape[0] * np.eye(gram.shape[0])
+    gram_inv = np.linalg.inv(gram)
+    g_check = _resolvent(a, check) @ b[None]
+    for _ in range(iterations):
+        k = c[None] @ g_check
+        herm = 0.5 * (k + np.conj(np.transpose(k, (0, 2, 1))))
+        lam, vec = np.linalg.eigh(herm)
+        scale = lam.max()
+        rows, rhs = [], []
+        for iw, il in zip(*np.nonzero(lam < margin * scale)):
+            u = vec[iw, :, il]
+            gu = g_check[iw] @ u  # (nr,)
+            rows.append(np.real(np.conj(u)[:, None] * gu[None, :]))  # (n, nr): d/dC of u^H C G u
+            rhs.append(margin * scale - lam[iw, il])
+        if not rows:
+            break
+        rows = np.array(rows)  # (m, n, nr)
+        w = rows @ gram_inv  # N^-1 a_k, as (n, nr) matrices
+        mat = np.einsum("kij,lij->kl", rows, w)
+        y = np.linalg.lstsq(mat, np.array(rhs), rcond=None)[0]
+        c = c + np.einsum("k,kij->ij", y, w)
+    return c
+
+
 def fit_radiation(
     omega,
     added_mass,
@@ -189,49 +224,51 @@ def fit_radiation(
         added_mass, radiation_damping: (nw, n, n).
         added_mass_inf: (n, n).
         tolerance: required relative error in both B and A - A_inf.
-        orders: candidate orders, tried in increasing order.
-        dt: kernel sampling step [s] (default: Nyquist at 5 omega_max).
+        orders: candidate orders, tried in increasing order (default: 1 to 10 times n).
+        dt: kernel sampling step [s] (default: Nyquist at 3 omega_max).
         duration: length of the sampled kernel [s].
     """
     omega = np.asarray(omega, dtype=float)
     n = added_mass_inf.shape[0]
     scale = 1.0 / np.sqrt(np.maximum(np.max(np.abs(np.diagonal(radiation_damping, axis1=1, axis2=2)), axis=0), 1e-30))
     dmat = scale[:, None] * scale[None, :]
-    bs = radiation_damping * dmat
-    as_ = (added_mass - added_mass_inf[None]) * dmat
+    # Reciprocity (A_ij = A_ji, B_ij = B_ji) holds exactly for the physics; the BEM
+    # breaks it by discretisation error, so the symmetric parts are fitted.
+    bs = 0.5 * (radiation_damping + np.transpose(radiation_damping, (0, 2, 1))) * dmat
+    am = added_mass - added_mass_inf[None]
+    as_ = 0.5 * (am + np.transpose(am, (0, 2, 1))) * dmat
     k_data = bs + 1j * omega[:, None, None] * as_
-    dt = dt or np.pi / (5.0 * omega[-1])
+    dt = dt or np.pi / (3.0 * omega[-1])
     nt = int(round(duration / dt)) | 1
     t = np.arange(nt) * dt
     kt = retardation_kernel(omega, bs, t, omega_cut=np.pi / dt)
     # Markov parameters of the sampled system (impulse-invariant: h_k = K(k dt) dt).
     u, s, vt, h1, m = _era(kt * dt, None)
     if orders is None:
-        orders = tuple(o for o in (6, 12, 18, 24, 30, 36, 48, 60, 72, 90, 108, 126, 150, 180, 216) if o <= min(len(s), 6 * n))
-    check = np.linspace(0.05 * omega[0], 3.0 * omega[-1], 8 * len(omega))
+        orders = tuple(f * n for f in (1, 2, 3, 4, 5, 6, 8, 10) if f * n <= len(s))
+    check = np.linspace(0.02 * omega[0], 3.0 * omega[-1], 12 * len(omega))
     best = None
     for order in orders:
         a, b, c = _realise(u, s, vt, h1, order, n, dt)
         b, c = _refine(a, b / dt, c, omega, k_data)
-        # Passivity: the Hermitian part of K(i w) must be PSD at every frequency.
-        herm = np.array([np.linalg.eigvalsh(0.5 * (x + x.conj().T)) for x in _transfer(a, b, c, check)])
-        violation = max(0.0, -float(herm.min()))
-        d_scaled = 1.01 * violation * np.eye(n)
-        kf = _transfer(a, b, c, omega) + d_scaled[None]
+        c = _enforce_passivity(a, b, c, omega, check)
+        kf = _transfer(a, b, c, omega)
         err_b = np.linalg.norm(kf.real - bs) / np.linalg.norm(bs)
         err_a = np.linalg.norm(kf.imag / omega[:, None, None] - as_) / np.linalg.norm(as_)
+        herm = np.array([np.linalg.eigvalsh(0.5 * (x + x.conj().T)) for x in _transfer(a, b, c, check)])
+        data_herm = np.array([np.linalg.eigvalsh(x) for x in bs])
         fit = RadiationFit(
             a=a,
             b=b / scale[None, :],
             c=c / scale[:, None],
-            d=d_scaled / dmat,
             order=order,
             error_damping=float(err_b),
             error_added_mass=float(err_a),
             max_real_pole=float(np.linalg.eigvals(a).real.max()),
-            passivity_margin=float((herm.min() + 1.01 * violation) / herm.max()),
+            passivity_margin=float(herm.min() / herm.max()),
+            data_passivity_margin=float(data_herm.min() / data_herm.max()),
         )
-        LOG.info("radiation fit order %d: err B %.4f, err A %.4f, feedthrough %.2e", order, err_b, err_a, violation)
+        LOG.info("radiation fit order %d: err B %.4f, err A %.4f, passivity margin %.2e", order, err_b, err_a, fit.passivity_margin)
         if best is None or max(err_b, err_a) < max(best.error_damping, best.error_added_mass):
             best = fit
         if err_b < tolerance and err_a < tolerance:

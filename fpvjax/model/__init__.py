@@ -1,0 +1,17 @@
+"""The JAX time-domain model: assembly, equations of motion, force elements, parameters."""
+
+from ._assemble import assemble as assemble, radiation_fit as radiation_fit
+from ._excitation import HarmonicLoad as HarmonicLoad, SampledLoad as SampledLoad, ramp as ramp
+from ._forces import ForceElement as ForceElement, Param as Param
+from ._kinematics import point_kinematics as point_kinematics, point_load as point_load, rotation_matrix as rotation_matrix, safe_norm as safe_norm
+from ._model import Model as Model, Radiation as Radiation, State as State
+from ._params import (
+    ParameterError as ParameterError,
+    get_parameter as get_parameter,
+    model_parameters as model_parameters,
+    parameter_table as parameter_table,
+    set_parameters as set_parameters,
+)
+from ._radiation import RadiationFit as RadiationFit, fit_radiation as fit_radiation
+from ._ropes import Ropes as Ropes, ropes_from_array as ropes_from_array, smooth_ramp as smooth_ramp
+from ._spring import DofSpring as DofSpring, dof_spring as dof_spring

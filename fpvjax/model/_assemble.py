@@ -1,0 +1,121 @@
+"""The one boundary from the host world to JAX: array definition + database -> :class:`Model`.
+
+Like MJX's ``put_model``: everything below this step is a pytree of arrays; no
+capytaine, xarray or file access happens inside the JAX kernels.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import logging
+from importlib import resources
+from pathlib import Path
+
+import jax.numpy as jnp
+import numpy as np
+
+from ..array import ArrayDefinition, default_array
+from ..hydro import HydroDatabase, cache_dir, load_database
+from ._model import Model, Radiation
+from ._radiation import RadiationFit, fit_radiation
+
+LOG = logging.getLogger(__name__)
+
+SHIPPED_FIT = "upm_3x2_radiation.npz"
+_MEMORY_CACHE: dict[str, RadiationFit] = {}
+
+
+def _fit_key(db: HydroDatabase, tolerance: float) -> str:
+    return hashlib.sha256(f"{db.checksum()}|{tolerance}|v2".encode()).hexdigest()[:24]
+
+
+def _save_fit(fit: RadiationFit, path: Path, key: str) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(".tmp.npz")
+    summary = fit.summary()
+    np.savez(tmp, a=fit.a, b=fit.b, c=fit.c, key=key, **{k: np.asarray(v) for k, v in summary.items()})
+    tmp.replace(path)
+
+
+def _load_fit(path: Path, key: str) -> RadiationFit | None:
+    try:
+        with np.load(path) as f:
+            if str(f["key"]) != key:
+                return None
+            return RadiationFit(
+                a=f["a"], b=f["b"], c=f["c"], order=int(f["order"]),
+                error_damping=float(f["error_damping"]), error_added_mass=float(f["error_added_mass"]),
+                max_real_pole=float(f["max_real_pole"]), passivity_margin=float(f["passivity_margin"]),
+                data_passivity_margin=float(f["data_passivity_margin"]),
+            )
+    except (OSError, KeyError, ValueError) as err:
+        LOG.warning("radiation fit cache %s unreadable (%s); refitting", path, err)
+        return None
+
+
+def radiation_fit(db: HydroDatabase, *, tolerance: float = 0.03) -> RadiationFit:
+    """The radiation state-space fit of ``db``: from memory, the shipped file, the cache, or fitted."""
+    key = _fit_key(db, tolerance)
+    if key in _MEMORY_CACHE:
+        return _MEMORY_CACHE[key]
+    shipped = Path(str(resources.files("fpvjax.data").joinpath(SHIPPED_FIT)))
+    cached = cache_dir().parent / "radiation" / f"{key}.npz"
+    fit = None
+    for path in (shipped, cached):
+        if path.exists():
+            fit = _load_fit(path, key)
+            if fit is not None:
+                break
+    if fit is None:
+        fit = fit_radiation(db.omega, db.added_mass, db.radiation_damping, db.added_mass_inf, tolerance=tolerance)
+        _save_fit(fit, cached, key)
+    _MEMORY_CACHE[key] = fit
+    return fit
+
+
+def assemble(
+    array: ArrayDefinition | None = None,
+    db: HydroDatabase | None = None,
+    *,
+    fit: RadiationFit | None = None,
+    fit_tolerance: float = 0.03,
+    damping_linear=None,
+    damping_quadratic=None,
+    forces: tuple = (),
+) -> Model:
+    """Build the JAX model of ``array`` (default: the reference 3x2) from its database.
+
+    Args:
+        array: the array definition.
+        db: its hydrodynamic database (default: loaded for ``array``).
+        fit: a radiation fit (default: fitted/cached for ``db``).
+        damping_linear, damping_quadratic: (nb, 6) other damping (default zero).
+        forces: force elements to include (ropes, lines, effects).
+    """
+    array = array or default_array()
+    db = db if db is not None else load_database(array)
+    if tuple(db.body_names) != array.float_names:
+        raise ValueError(
+            f"the hydrodynamic database is for floats {list(db.body_names)}, the array has {list(array.float_names)}. "
+            "Suggested solution: build the database for this array (fpvjax hydro build --array FILE)."
+        )
+    fit = fit or radiation_fit(db, tolerance=fit_tolerance)
+    nb = array.n_floats
+    types = [array.type_of(i) for i in range(nb)]
+    f64 = lambda x: jnp.asarray(np.asarray(x, dtype=float))  # noqa: E731
+    return Model(
+        body_names=array.float_names,
+        body_position=f64([[f.x, f.y, 0.0] for f in array.floats]),
+        body_mass=f64([t.mass for t in types]),
+        body_com=f64([t.center_of_mass for t in types]),
+        body_inertia=f64([t.inertia for t in types]),
+        added_mass_inf=f64(db.added_mass_inf),
+        added_mass_scale=f64(1.0),
+        hydrostatic_stiffness=f64(db.hydrostatic_stiffness),
+        radiation=Radiation(a=f64(fit.a), b=f64(fit.b), c=f64(fit.c)),
+        damping_linear=f64(np.zeros((nb, 6)) if damping_linear is None else damping_linear),
+        damping_quadratic=f64(np.zeros((nb, 6)) if damping_quadratic is None else damping_quadratic),
+        forces=tuple(forces),
+        rho=f64(array.environment.rho),
+        g=f64(array.environment.g),
+    )

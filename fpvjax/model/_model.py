@@ -1,0 +1,156 @@
+r"""The assembled time-domain model of the array and its equations of motion.
+
+For the generalised coordinates :math:`q` (6 per float) Cummins' equation of the
+coupled floats is
+
+.. math::
+    (M + s_A A_\infty)\ddot q + C_r z + C q + B_1\dot q + B_2\,\dot q|\dot q|
+    = F_{wave}(t) + \sum_e F_e(t, q, \dot q, y_e),
+    \qquad \dot z = A_r z + B_r \dot q,
+
+with :math:`(A_r, B_r, C_r)` the radiation state-space model
+(:mod:`fpvjax.model._radiation`), :math:`B_1, B_2` the linear and quadratic "other"
+damping per float and DOF, and :math:`F_e` the force elements (ropes, lines,
+effects; :mod:`fpvjax.model._forces`), each with its own state :math:`y_e`.
+"""
+
+from __future__ import annotations
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+
+from ._forces import ForceElement
+
+
+class Radiation(eqx.Module):
+    """Radiation memory :math:`\\dot z = A z + B \\dot q`, :math:`F = -C z`."""
+
+    a: jnp.ndarray
+    b: jnp.ndarray
+    c: jnp.ndarray
+
+    @property
+    def order(self) -> int:
+        return self.a.shape[0]
+
+
+class State(eqx.Module):
+    """Dynamic state: coordinates q and velocities v (nbody, 6), radiation states z, element states."""
+
+    q: jnp.ndarray
+    v: jnp.ndarray
+    z: jnp.ndarray
+    elements: tuple | None
+
+
+class Model(eqx.Module):
+    """Immutable pytree of the whole array.  Counts and names are static; every number is a leaf.
+
+    Attributes:
+        body_names: float names (static).
+        body_position: (nb, 3) reference points at rest [m].
+        body_mass: (nb,) [kg]; body_com: (nb, 3) centre of mass in the float frame [m];
+        body_inertia: (nb, 3) principal moments about the centre of mass [kg m^2].
+        added_mass_inf: (n, n) [kg, kg m, kg m^2]; added_mass_scale: scalar multiplier.
+        hydrostatic_stiffness: (n, n).
+        radiation: the fitted radiation memory.
+        damping_linear: (nb, 6) [N/(m/s), N m/(rad/s)].
+        damping_quadratic: (nb, 6) [N/(m/s)^2, N m/(rad/s)^2].
+        forces: the force elements.
+        rho, g: water density [kg/m^3] and gravity [m/s^2].
+    """
+
+    body_names: tuple = eqx.field(static=True)
+    body_position: jnp.ndarray
+    body_mass: jnp.ndarray
+    body_com: jnp.ndarray
+    body_inertia: jnp.ndarray
+    added_mass_inf: jnp.ndarray
+    added_mass_scale: jnp.ndarray
+    hydrostatic_stiffness: jnp.ndarray
+    radiation: Radiation
+    damping_linear: jnp.ndarray
+    damping_quadratic: jnp.ndarray
+    forces: tuple
+    rho: jnp.ndarray
+    g: jnp.ndarray
+
+    @property
+    def n_bodies(self) -> int:
+        return len(self.body_names)
+
+    @property
+    def n_dofs(self) -> int:
+        return 6 * len(self.body_names)
+
+    def element(self, name: str) -> ForceElement:
+        for e in self.forces:
+            if e.name == name:
+                return e
+        raise KeyError(f"the model has no force element {name!r}; it has {[e.name for e in self.forces]}")
+
+    def with_forces(self, *elements: ForceElement) -> Model:
+        """A model with these elements added (replacing elements of the same name)."""
+        names = {e.name for e in elements}
+        kept = tuple(e for e in self.forces if e.name not in names)
+        return eqx.tree_at(lambda m: m.forces, self, kept + tuple(elements))
+
+    def rigid_body_mass_matrix(self) -> jnp.ndarray:
+        r"""Block-diagonal (n, n) rigid-body mass matrix about the reference points (Fossen 2011, eq. 3.44)."""
+
+        def block(m, r, inertia):
+            s = jnp.array([[0.0, -r[2], r[1]], [r[2], 0.0, -r[0]], [-r[1], r[0], 0.0]])
+            top = jnp.concatenate([m * jnp.eye(3), -m * s], axis=1)
+            bottom = jnp.concatenate([m * s, jnp.diag(inertia) - m * s @ s], axis=1)
+            return jnp.concatenate([top, bottom], axis=0)
+
+        blocks = jax.vmap(block)(self.body_mass, self.body_com, self.body_inertia)
+        return jax.scipy.linalg.block_diag(*[blocks[i] for i in range(self.n_bodies)])
+
+    def total_mass_matrix(self) -> jnp.ndarray:
+        return self.rigid_body_mass_matrix() + self.added_mass_scale * self.added_mass_inf
+
+    def initial_state(self, q0=None, v0=None) -> State:
+        """State at rest, or with initial offsets ``q0`` and velocities ``v0`` (nbody, 6)."""
+        nb = self.n_bodies
+        q = jnp.zeros((nb, 6)) if q0 is None else jnp.asarray(q0, dtype=float).reshape(nb, 6)
+        v = jnp.zeros((nb, 6)) if v0 is None else jnp.asarray(v0, dtype=float).reshape(nb, 6)
+        z = jnp.zeros((self.radiation.order,))
+        # An empty tuple in the state trips diffrax's buffers: use None without elements.
+        elements = tuple(e.initial_state(self) for e in self.forces) if self.forces else None
+        return State(q=q, v=v, z=z, elements=elements)
+
+    def element_forces(self, t, q, v, states):
+        total = jnp.zeros((self.n_bodies, 6))
+        if not self.forces:
+            return total, None
+        derivs = []
+        for e, s in zip(self.forces, states):
+            f, ds = e(t, q, v, s, self)
+            total = total + f
+            derivs.append(ds)
+        return total, tuple(derivs)
+
+    def vector_field(self, t, y: State, args) -> State:
+        """dy/dt.  ``args = (wave_load, inverse total mass matrix)``."""
+        load, minv = args
+        nb = self.n_bodies
+        qf, vf = y.q.reshape(-1), y.v.reshape(-1)
+        f_elem, d_elem = self.element_forces(t, y.q, y.v, y.elements)
+        force = (
+            (load.force(t) if load is not None else 0.0)
+            - self.hydrostatic_stiffness @ qf
+            - self.radiation.c @ y.z
+            - (self.damping_linear * y.v + self.damping_quadratic * y.v * jnp.abs(y.v)).reshape(-1)
+            + f_elem.reshape(-1)
+        )
+        acc = minv @ force
+        dz = self.radiation.a @ y.z + self.radiation.b @ vf
+        return State(q=y.v, v=acc.reshape(nb, 6), z=dz, elements=d_elem)
+
+    def mechanical_energy(self, y: State) -> jnp.ndarray:
+        r"""Kinetic + hydrostatic energy :math:`\tfrac12\dot q^T (M + A_\infty)\dot q + \tfrac12 q^T C q` [J]
+        (element potential energies not included)."""
+        qf, vf = y.q.reshape(-1), y.v.reshape(-1)
+        return 0.5 * vf @ self.total_mass_matrix() @ vf + 0.5 * qf @ self.hydrostatic_stiffness @ qf

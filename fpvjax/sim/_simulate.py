@@ -1,0 +1,203 @@
+"""Time-domain simulation of a :class:`~fpvjax.model.Model` with diffrax.
+
+Solver choice: the default is Tsit5 (explicit 5th-order Runge-Kutta) with a PID
+step-size controller.  The linear hydrodynamics with the fitted radiation states
+and soft ropes is non-stiff at the time scales that matter (fastest radiation pole
+~ 150 rad/s, heave ~ 30 rad/s, rope modes ~ 100 rad/s), so an explicit method with
+error control beats an implicit one per unit of accuracy.  Very stiff elements
+(lumped-mass lines at their physical EA) can switch to ``solver="kvaerno5"``.
+
+Gradients: reverse mode uses diffrax's ``RecursiveCheckpointAdjoint``
+(discretise-then-optimise: the gradient of the computed solution, exact to
+round-off, memory O(sqrt(steps)) by checkpointing); ``adjoint="forward"`` uses
+``ForwardMode`` for ``jax.jvp``/``jax.jacfwd``, cheaper with a handful of
+parameters (measured in ``benchmarks/time_domain.py``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import diffrax
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ..model._excitation import SampledLoad
+from ..model._model import Model, State
+
+
+class SimulationError(RuntimeError):
+    """A solve that failed (step-size collapse, too many steps, NaN), with advice."""
+
+
+@dataclass(frozen=True)
+class SolverSettings:
+    """Static solver settings.
+
+    Attributes:
+        solver: ``"tsit5"``, ``"dopri5"``, ``"dopri8"`` or ``"kvaerno5"`` (implicit, for stiff lines).
+        rtol, atol: relative and absolute tolerances of the step-size controller.
+        dt0: first step [s] (None: chosen by the solver).
+        max_steps: step limit (None: 2000 per simulated second, at least 4096).
+        adjoint: ``"recursive"`` (reverse mode, checkpointed), ``"forward"`` (forward mode) or ``"direct"``.
+    """
+
+    solver: str = "tsit5"
+    rtol: float = 1e-6
+    atol: float = 1e-9
+    dt0: float | None = None
+    max_steps: int | None = None
+    adjoint: str = "recursive"
+
+    def make_solver(self):
+        table = {"tsit5": diffrax.Tsit5, "dopri5": diffrax.Dopri5, "dopri8": diffrax.Dopri8, "kvaerno5": diffrax.Kvaerno5}
+        if self.solver not in table:
+            raise ValueError(f"solver {self.solver!r} is unknown. Suggested solution: use one of {sorted(table)}.")
+        return table[self.solver]()
+
+    def make_adjoint(self):
+        if self.adjoint == "recursive":
+            return diffrax.RecursiveCheckpointAdjoint()
+        if self.adjoint == "forward":
+            return diffrax.ForwardMode()
+        if self.adjoint == "direct":
+            return diffrax.DirectAdjoint()
+        raise ValueError(f"adjoint {self.adjoint!r} is unknown. Suggested solution: 'recursive', 'forward' or 'direct'.")
+
+
+def _vector_field(t, y, args):
+    model, load, minv = args
+    return model.vector_field(t, y, (load, minv))
+
+
+@eqx.filter_jit
+def solve(model: Model, load, y0: State, t_save: tuple, t1, settings: SolverSettings, max_steps: int):
+    """Pure, jit-able, differentiable solve.  Returns (states at each of ``t_save``, result code, number of steps)."""
+    minv = jnp.linalg.inv(model.total_mass_matrix())
+    term = diffrax.ODETerm(_vector_field)
+    saveat = diffrax.SaveAt(subs=[diffrax.SubSaveAt(ts=ts) for ts in t_save])
+    sol = diffrax.diffeqsolve(
+        term,
+        settings.make_solver(),
+        t0=0.0,
+        t1=t1,
+        dt0=settings.dt0,
+        y0=y0,
+        args=(model, load, minv),
+        saveat=saveat,
+        stepsize_controller=diffrax.PIDController(rtol=settings.rtol, atol=settings.atol),
+        max_steps=max_steps,
+        adjoint=settings.make_adjoint(),
+        throw=False,
+    )
+    return sol.ys, sol.result, sol.stats["num_steps"]
+
+
+@dataclass(frozen=True)
+class Simulation:
+    """Result of :func:`simulate` (NumPy arrays, SI units).
+
+    Attributes:
+        t: motion sample times [s] (nt,); q, v: (nt, nbody, 6) coordinates and velocities.
+        t_tension: tension sample times [s]; outputs: element channels at those times (name -> (nt2,)).
+        elevation: incident elevation at the array origin at ``t`` [m] (zeros in calm water).
+        num_steps: solver steps taken.
+    """
+
+    t: np.ndarray
+    q: np.ndarray
+    v: np.ndarray
+    t_tension: np.ndarray
+    outputs: dict
+    elevation: np.ndarray
+    num_steps: int
+    body_names: tuple
+
+
+def _explain(result, settings: SolverSettings, max_steps: int) -> str:
+    msg = str(diffrax.RESULTS[result]) if hasattr(diffrax.RESULTS, "__getitem__") else str(result)
+    if result == diffrax.RESULTS.max_steps_reached:
+        return (f"the solver reached max_steps = {max_steps} before the end. Suggested solution: raise max_steps, "
+                f"loosen rtol/atol (now {settings.rtol:g}/{settings.atol:g}), or use solver='kvaerno5' if the model is stiff "
+                "(very stiff ropes or lines).")
+    if result == diffrax.RESULTS.dt_min_reached or "step" in msg.lower():
+        return (f"the step size collapsed ({msg}). Suggested solution: check for unphysical parameters "
+                "(negative mass, stiffness or damping), soften very stiff elements, or use solver='kvaerno5'.")
+    return f"the solve failed: {msg}. Suggested solution: check the parameters and loosen the tolerances."
+
+
+def check_times(duration, load, ts_list):
+    if not (np.isfinite(duration) and duration > 0):
+        raise ValueError(f"duration must be a positive number of seconds, got {duration!r}.")
+    if isinstance(load, SampledLoad) and duration > float(load.t_end) + 1e-9:
+        raise ValueError(
+            f"duration {duration} s is longer than the wave record ({float(load.t_end):.6g} s). "
+            "Suggested solution: shorten the simulation or give a longer record."
+        )
+    for ts in ts_list:
+        if ts.size and (ts[0] < 0 or ts[-1] > duration + 1e-12 or np.any(np.diff(ts) <= 0)):
+            raise ValueError("output times must be increasing and lie within [0, duration].")
+
+
+def simulate(
+    model: Model,
+    load=None,
+    *,
+    duration: float,
+    q0=None,
+    v0=None,
+    motion_rate: float = 120.0,
+    tension_rate: float = 50.0,
+    ts=None,
+    settings: SolverSettings | None = None,
+) -> Simulation:
+    """Simulate ``model`` under ``load`` (None: calm water, e.g. free decay) for ``duration`` seconds.
+
+    Args:
+        model: the assembled model.
+        load: a wave load from :func:`fpvjax.waves.wave_load`, or None.
+        duration: [s].
+        q0, v0: initial offsets and velocities (nbody, 6) (free decay).
+        motion_rate, tension_rate: output rates [Hz] (the tank's: 120 and 50).
+        ts: explicit motion output times (overrides ``motion_rate``).
+        settings: solver settings.
+    Raises:
+        SimulationError: the solve failed or produced non-finite values.
+    """
+    settings = settings or SolverSettings()
+    t_motion = np.asarray(ts, dtype=float) if ts is not None else np.arange(0.0, duration + 1e-12, 1.0 / motion_rate)
+    t_tension = np.arange(0.0, duration + 1e-12, 1.0 / tension_rate)
+    check_times(duration, load, [t_motion, t_tension])
+    max_steps = settings.max_steps or max(4096, int(2000 * duration))
+    y0 = model.initial_state(q0, v0)
+    ys, result, steps = solve(model, load, y0, (jnp.asarray(t_motion), jnp.asarray(t_tension)), float(duration), settings, max_steps)
+    if result != diffrax.RESULTS.successful:
+        raise SimulationError(_explain(result, settings, max_steps))
+    motion, tension = ys
+    q, v = np.asarray(motion.q), np.asarray(motion.v)
+    if not (np.all(np.isfinite(q)) and np.all(np.isfinite(v))):
+        bad = int(np.argmax(~np.isfinite(q).reshape(len(t_motion), -1).all(axis=1)))
+        raise SimulationError(
+            f"the solution became non-finite near t = {t_motion[bad]:.4g} s. Suggested solution: check for unphysical "
+            "parameters (negative mass or stiffness), a wave load outside the database, or tighten rtol/atol."
+        )
+    outputs = element_outputs(model, jnp.asarray(t_tension), tension)
+    eta = np.asarray(jax.vmap(load.elevation)(jnp.asarray(t_motion))) if load is not None else np.zeros_like(t_motion)
+    return Simulation(t=t_motion, q=q, v=v, t_tension=t_tension, outputs=outputs, elevation=eta,
+                      num_steps=int(steps), body_names=model.body_names)
+
+
+def element_outputs(model: Model, ts, states: State) -> dict:
+    """Output channels of every element (e.g. tensions) at the saved states."""
+
+    def at(t, y):
+        out = {}
+        for e, s in zip(model.forces, y.elements):
+            out.update(e.outputs(t, y.q, y.v, s, model))
+        return out
+
+    if not model.forces:
+        return {}
+    return {k: np.asarray(v) for k, v in jax.vmap(at)(ts, states).items()}
