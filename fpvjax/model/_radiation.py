@@ -81,7 +81,7 @@ class RadiationFit:
 
 
 def _transfer(a, b, c, omega):
-    return c[None] @ _resolvent(a, np.asarray(omega, dtype=float)) @ b[None]
+    return c[None] @ _resolvent_times(a, b, np.asarray(omega, dtype=float))
 
 
 def retardation_kernel(omega, damping, t, *, tail_power: float = 3.0, omega_cut: float | None = None):
@@ -152,6 +152,14 @@ def _resolvent(a, omega):
     return (vec[None] * d[:, None, :]) @ vinv[None]
 
 
+def _resolvent_times(a, b, omega):
+    """(i w I - A)^{-1} B for every w without forming the full resolvent: (nw, nr, n) complex."""
+    lam, vec = np.linalg.eig(a)
+    vb = np.linalg.solve(vec, b)
+    d = 1.0 / (1j * omega[:, None] - lam[None, :])
+    return vec[None] @ (d[:, :, None] * vb[None])
+
+
 def _lstsq_real(design, target):
     """Real X minimising sum_w ||design_w X - target_w||_F^2 (complex design and target)."""
     lhs = np.einsum("wki,wkj->ij", design.conj(), design).real
@@ -171,7 +179,7 @@ def _refine(a, b, c, omega, k_data, iterations=4):
     return b, c
 
 
-def _enforce_passivity(a, b, c, omega, check, iterations: int = 30, margin: float = 1e-6):
+def _enforce_passivity(a, b, c, omega, check, iterations: int = 60, margin: float = 1e-6):
     """Smallest change of C (in the data-fit metric) that makes Re K(i w) PSD on ``check``.
 
     Residue perturbation with linearised eigenvalue constraints (Gustavsen & Semlyen
@@ -180,18 +188,23 @@ def _enforce_passivity(a, b, c, omega, check, iterations: int = 30, margin: floa
     sum_w ||dC G(w)||_F^2 over the database band by the minimum-norm formula in that
     metric.  Repeated until no eigenvalue is negative.
     """
-    g_band = _resolvent(a, omega) @ b[None]  # (nw, nr, n)
+    g_band = _resolvent_times(a, b, omega)  # (nw, nr, n)
     gram = np.einsum("wri,wsi->rs", g_band, g_band.conj()).real
     gram += 1e-12 * np.trace(gram) / gram.shape[0] * np.eye(gram.shape[0])
     gram_inv = np.linalg.inv(gram)
-    g_check = _resolvent(a, check) @ b[None]
+    g_check = _resolvent_times(a, b, check)
     for _ in range(iterations):
         k = c[None] @ g_check
         herm = 0.5 * (k + np.conj(np.transpose(k, (0, 2, 1))))
         lam, vec = np.linalg.eigh(herm)
         scale = lam.max()
         rows, rhs = [], []
-        for iw, il in zip(*np.nonzero(lam < margin * scale)):
+        # Constrain the negative eigenpairs at the local minima of the smallest
+        # eigenvalue over frequency (a few per violation band), not at every grid point.
+        low = lam[:, 0]
+        minima = np.nonzero((low < margin * scale) & (low <= np.r_[np.inf, low[:-1]]) & (low <= np.r_[low[1:], np.inf]))[0]
+        pairs = [(iw, il) for iw in minima for il in np.nonzero(lam[iw] < margin * scale)[0]]
+        for iw, il in pairs:
             u = vec[iw, :, il]
             gu = g_check[iw] @ u  # (nr,)
             rows.append(np.real(np.conj(u)[:, None] * gu[None, :]))  # (n, nr): d/dC of u^H C G u
@@ -246,7 +259,7 @@ def fit_radiation(
     u, s, vt, h1, m = _era(kt * dt, None)
     if orders is None:
         orders = tuple(f * n for f in (1, 2, 3, 4, 5, 6, 8, 10) if f * n <= len(s))
-    check = np.linspace(0.02 * omega[0], 3.0 * omega[-1], 12 * len(omega))
+    check = np.linspace(0.02 * omega[0], 3.0 * omega[-1], 8 * len(omega))
     best = None
     for order in orders:
         a, b, c = _realise(u, s, vt, h1, order, n, dt)

@@ -1,0 +1,45 @@
+"""Shared test setup: float64, strict dtype promotion, and the databases the tests use."""
+
+import os
+
+os.environ.setdefault("CAPYTAINE_PROGRESS_BAR", "False")
+
+import jax  # noqa: E402
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
+
+jax.config.update("jax_enable_x64", True)
+jax.config.update("jax_numpy_dtype_promotion", "standard")
+
+
+@pytest.fixture(autouse=True)
+def _isolated_cache(tmp_path_factory, monkeypatch):
+    """Tests never read or write the user's cache."""
+    monkeypatch.setenv("FPVJAX_CACHE", str(tmp_path_factory.getbasetemp() / "cache"))
+
+
+@pytest.fixture(scope="session")
+def db():
+    """The shipped hydrodynamic database of the reference 3x2 array (no BEM run)."""
+    from fpvjax.hydro import shipped_database
+
+    return shipped_database()
+
+
+@pytest.fixture(scope="session")
+def array():
+    from fpvjax.array import default_array
+
+    return default_array()
+
+
+@pytest.fixture(scope="session")
+def single_db():
+    """A single reference pontoon solved alone by capytaine (6 mm panels, 0.2 s to 3 s)."""
+    from fpvjax.array import lattice_array
+    from fpvjax.hydro import HydroSettings, compute_database
+
+    arr = lattice_array(1, 1, mooring=False)
+    settings = HydroSettings(panel_size=0.006, omegas=tuple(np.linspace(2 * np.pi / 3.0, 2 * np.pi / 0.2, 40)),
+                             headings_deg=(0.0,), drift=False)
+    return arr, compute_database(arr, settings, progress=False)
