@@ -33,12 +33,13 @@ def wavenumber(omega, water_depth: float, g: float = 9.81):
     if np.isinf(water_depth):
         return k
     k = np.maximum(k, omega / np.sqrt(g * water_depth))
+    k = np.where(k > 0, k, 1.0)  # omega = 0 -> k = 0 (set below); avoid 0/0 in the iteration
     for _ in range(60):
         th = np.tanh(k * water_depth)
         f = g * k * th - omega**2
         df = g * th + g * k * water_depth * (1.0 - th**2)
         k = k - f / df
-    return k
+    return np.where(omega > 0, k, 0.0)
 
 
 def depth_for(omega: float, water_depth: float, g: float) -> float:

@@ -128,6 +128,18 @@ def _explain(result, settings: SolverSettings, max_steps: int) -> str:
     return f"the solve failed: {msg}. Suggested solution: check the parameters and loosen the tolerances."
 
 
+def check_model(model: Model) -> None:
+    """Refuse models that cannot describe floats: a mass matrix that is not positive definite."""
+    eig = np.linalg.eigvalsh(np.asarray(model.total_mass_matrix()))
+    if not np.all(np.isfinite(eig)):
+        raise ValueError("the mass matrix has NaN or inf entries. Suggested solution: check the mass, inertia and added-mass parameters.")
+    if eig.min() <= 0:
+        raise ValueError(
+            f"the total mass matrix (rigid body + added mass) is not positive definite (smallest eigenvalue {eig.min():.3g}). "
+            "Suggested solution: check body.mass, the inertias and added_mass.scale (all must be positive)."
+        )
+
+
 def check_times(duration, load, ts_list):
     if not (np.isfinite(duration) and duration > 0):
         raise ValueError(f"duration must be a positive number of seconds, got {duration!r}.")
@@ -170,6 +182,7 @@ def simulate(
     t_motion = np.asarray(ts, dtype=float) if ts is not None else np.arange(0.0, duration + 1e-12, 1.0 / motion_rate)
     t_tension = np.arange(0.0, duration + 1e-12, 1.0 / tension_rate)
     check_times(duration, load, [t_motion, t_tension])
+    check_model(model)
     max_steps = settings.max_steps or max(4096, int(2000 * duration))
     y0 = model.initial_state(q0, v0)
     ys, result, steps = solve(model, load, y0, (jnp.asarray(t_motion), jnp.asarray(t_tension)), float(duration), settings, max_steps)

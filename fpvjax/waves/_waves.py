@@ -146,7 +146,9 @@ def measured_load(wave: MeasuredWave, db: HydroDatabase) -> SampledLoad:
     """Excitation from a measured elevation: FFT, shift from probe to origin, times X(omega), inverse FFT.
 
     The record is zero-padded to twice its length (no wrap-around of the response
-    of the transfer function); components outside the database band are dropped.
+    of the transfer function).  Below the database band X is held at its value at
+    omega_min (long waves load the floats quasi-statically); above it X is tapered
+    to zero over omega_max to 1.5 omega_max.
     """
     t = np.asarray(wave.t, dtype=float)
     eta = np.asarray(wave.eta, dtype=float)
@@ -162,15 +164,18 @@ def measured_load(wave: MeasuredWave, db: HydroDatabase) -> SampledLoad:
     npad = 2 * n
     spec = np.fft.rfft(eta, npad)
     omega = 2 * np.pi * np.fft.rfftfreq(npad, h)
-    inside = (omega >= db.omega[0]) & (omega <= db.omega[-1])
+    lo, hi = db.omega[0], db.omega[-1]
     k = wavenumber(omega, db.water_depth, db.g)
     beta = np.radians(wave.heading_deg)
     shift = np.exp(1j * k * (wave.probe_xy[0] * np.cos(beta) + wave.probe_xy[1] * np.sin(beta)))
     eta0 = spec * shift
-    x = np.zeros((omega.size, db.n_dofs), dtype=complex)
-    x[inside] = db.excitation_at(omega[inside], wave.heading_deg)
+    # X inside the band; held at X(omega_min) below it (long waves: quasi-static load);
+    # tapered to zero over omega_max..1.5 omega_max (a sharp cut would ring through the record).
+    x = db.excitation_at(np.clip(omega, lo, hi), wave.heading_deg)
+    taper = np.where(omega <= hi, 1.0, np.cos(0.5 * np.pi * np.clip((omega - hi) / (0.5 * hi), 0.0, 1.0)) ** 2)
+    x = x * taper[:, None]
     force = np.fft.irfft(eta0[:, None] * x, npad, axis=0)[:n]
-    eta_origin = np.fft.irfft(np.where(inside, eta0, 0.0), npad)[:n]
+    eta_origin = np.fft.irfft(eta0, npad)[:n]
     r = _ramp_np(t - t[0], wave.ramp_duration)
     return SampledLoad(t0=jnp.asarray(t[0]), dt=jnp.asarray(h), values=jnp.asarray(force * r[:, None]), eta=jnp.asarray(eta_origin * r))
 
