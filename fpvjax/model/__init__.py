@@ -15,3 +15,4 @@ from ._params import (
 from ._radiation import RadiationFit as RadiationFit, fit_radiation as fit_radiation
 from ._ropes import Ropes as Ropes, ropes_from_array as ropes_from_array, smooth_ramp as smooth_ramp
 from ._spring import DofSpring as DofSpring, dof_spring as dof_spring
+from ._mooring_qs import QuasiStaticMooring as QuasiStaticMooring, quasi_static_mooring as quasi_static_mooring

@@ -7,3 +7,4 @@ from ._simulate import (
     simulate as simulate,
     solve as solve,
 )
+from ._statics import static_equilibrium as static_equilibrium, static_residual as static_residual

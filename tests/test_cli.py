@@ -1,0 +1,64 @@
+"""The command line: --json prints one object and nothing else; bad input exits 2 with a message."""
+
+import json
+
+import numpy as np
+import pytest
+
+from fpvjax.cli._main import main
+from fpvjax.hydro import body_rao
+
+
+def _run(capsys, *argv):
+    code = main(list(argv))
+    out = capsys.readouterr()
+    return code, out.out, out.err
+
+
+def test_hydro_rao_json(capsys, db):
+    code, out, _ = _run(capsys, "hydro", "rao", "--body", "1", "--heading", "0", "--periods", "1.0,1.2,1.65", "--json")
+    assert code == 0
+    data = json.loads(out)  # the whole of stdout is one JSON object
+    assert data["body"] == 1 and data["heading_deg"] == 0.0 and data["period_s"] == [1.0, 1.2, 1.65]
+    assert set(data["rao"]) == {"surge", "sway", "heave", "roll", "pitch", "yaw"}
+    ref = body_rao(db, 1, 0.0, [1.0, 1.2, 1.65])
+    np.testing.assert_allclose(data["rao"]["heave"]["amplitude"], np.abs(ref["heave"]), rtol=1e-12)
+    np.testing.assert_allclose(data["rao"]["pitch"]["phase_deg"], np.degrees(np.angle(ref["pitch"])), rtol=1e-12)
+    # physics sanity on the way: heave RAO near 1 in these long waves
+    assert all(0.9 < a < 1.1 for a in data["rao"]["heave"]["amplitude"])
+
+
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["hydro", "rao", "--body", "1", "--periods", "9.0", "--json"], "outside the hydrodynamic database's range"),
+        (["hydro", "rao", "--body", "7", "--json"], "--body 7 does not exist"),
+        (["hydro", "rao", "--body", "1", "--heading", "10", "--json"], "heading 10.0 deg is not in the hydrodynamic database"),
+        (["hydro", "rao", "--body", "1", "--periods", "1.0,abc"], "--periods must be a comma-separated list"),
+        (["demo", "--array", "/nonexistent.toml"], "does not exist"),
+    ],
+)
+def test_bad_input_exits_2_with_a_message(capsys, argv, message):
+    code, out, err = _run(capsys, *argv)
+    assert code == 2 and out == ""
+    assert message in err
+
+
+def test_params_json_lists_the_naming_scheme(capsys):
+    code, out, _ = _run(capsys, "params", "--json")
+    table = json.loads(out)
+    assert table["damping.quadratic.surge"]["unit"] == "N/(m/s)^2"
+    assert table["ropes.straight.stiffness"]["value"] == pytest.approx(183.0)
+    assert table["ropes.diagonal.stiffness"]["value"] == pytest.approx(130.0)
+    assert table["mooring.pretension"]["value"] == pytest.approx(0.245)
+    assert table["body.mass"]["value"] == pytest.approx(0.0135)
+
+
+def test_demo_json(capsys):
+    code, out, _ = _run(capsys, "demo", "--duration", "6", "--json")
+    data = json.loads(out)
+    assert data["case"] == "WR3" and data["force_elements"] == ["ropes", "mooring"]
+    # heave of float 1 follows the 45 mm wave (RAO ~ 1 at T = 1.2 s): amplitude near 22.5 mm
+    assert data["channels"]["body1_heave"]["amplitude"] == pytest.approx(0.0225, rel=0.1)
+    # mooring lines stay near their 0.245 N pretension
+    assert 0.2 < data["channels"]["line1_tension"]["min"] < 0.245 < data["channels"]["line1_tension"]["max"] < 0.3
