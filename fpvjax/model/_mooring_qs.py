@@ -53,15 +53,16 @@ class QuasiStaticMooring(ForceElement):
         chord = safe_norm(d)
         return chord, d / jnp.maximum(chord, 1e-12)[:, None], lever
 
-    def tension(self, q, model):
-        chord, _, _ = self._geometry(q, model)
+    def _law(self, chord):
         compliance = self.length / self.ea + 1.0 / self.spring_stiffness
         return jnp.maximum(self.pretension + (chord - self.rest_chord) / compliance, 0.0)
 
+    def tension(self, q, model):
+        return self._law(self._geometry(q, model)[0])
+
     def __call__(self, t, q, v, state, model):
         chord, unit, lever = self._geometry(q, model)
-        compliance = self.length / self.ea + 1.0 / self.spring_stiffness
-        tension = jnp.maximum(self.pretension + (chord - self.rest_chord) / compliance, 0.0)
+        tension = self._law(chord)
         weight = jnp.stack([jnp.zeros_like(tension), jnp.zeros_like(tension), -0.5 * self.weight_per_length * self.length], axis=-1)
         force = tension[:, None] * unit + weight
         load = jax.vmap(point_load)(force, lever)

@@ -69,19 +69,18 @@ class Ropes(ForceElement):
         rate = jnp.sum(unit * (vb - va), axis=-1)
         return length, rate, unit, ra, rb
 
-    def tension(self, q, v, model):
-        length, rate, *_ = self._geometry(q, v, model)
+    def _law(self, length, rate):
         x = length - self.unstretched_length
         t = self.stiffness * smooth_ramp(x, self.smoothing) + self.damping * rate * smooth_step(x, self.smoothing)
         return jnp.maximum(t, 0.0)
 
+    def tension(self, q, v, model):
+        length, rate, *_ = self._geometry(q, v, model)
+        return self._law(length, rate)
+
     def __call__(self, t, q, v, state, model):
         length, rate, unit, ra, rb = self._geometry(q, v, model)
-        x = length - self.unstretched_length
-        tension = jnp.maximum(
-            self.stiffness * smooth_ramp(x, self.smoothing) + self.damping * rate * smooth_step(x, self.smoothing), 0.0
-        )
-        f = tension[:, None] * unit  # force on float a, towards b
+        f = self._law(length, rate)[:, None] * unit  # force on float a, towards b
         load_a = jax.vmap(point_load)(f, ra)
         load_b = jax.vmap(point_load)(-f, rb)
         out = jnp.zeros((model.n_bodies, 6))
