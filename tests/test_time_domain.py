@@ -185,3 +185,16 @@ def test_bad_simulation_input(db, array):
         simulate(model, None, duration=-1.0)
     with pytest.raises(ValueError, match="output times"):
         simulate(model, None, duration=1.0, ts=np.array([0.5, 0.2]))
+
+
+def test_modal_radiation_has_the_fitted_transfer_function(db, array):
+    model = assemble(array, db)
+    fit = radiation_fit(db)
+    rad = model.radiation
+    a, b, c = (np.asarray(x) for x in (rad.a, rad.b, rad.c))
+    w = db.omega[::6]
+    k_model = np.stack([c @ np.linalg.solve(1j * wi * np.eye(a.shape[0]) - a, b) for wi in w])
+    np.testing.assert_allclose(k_model, fit.transfer(w), rtol=1e-8, atol=1e-10 * np.abs(fit.transfer(w)).max())
+    z = jnp.asarray(np.random.default_rng(0).normal(size=rad.order))
+    v = jnp.asarray(np.random.default_rng(1).normal(size=model.n_dofs))
+    np.testing.assert_allclose(np.asarray(rad.state_derivative(z, v)), a @ np.asarray(z) + b @ np.asarray(v), rtol=1e-12, atol=1e-12)

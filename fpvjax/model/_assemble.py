@@ -17,7 +17,7 @@ import numpy as np
 from ..array import ArrayDefinition, default_array
 from ..hydro import HydroDatabase, cache_dir, load_database
 from ._model import Model, Radiation
-from ._radiation import RadiationFit, fit_radiation
+from ._radiation import RadiationFit, fit_radiation, real_modal_form
 
 LOG = logging.getLogger(__name__)
 
@@ -73,6 +73,12 @@ def radiation_fit(db: HydroDatabase, *, tolerance: float = 0.03) -> RadiationFit
     return fit
 
 
+def _radiation_module(fit: RadiationFit) -> Radiation:
+    sigma, omega, real, b, c = real_modal_form(fit.a, fit.b, fit.c)
+    f64 = lambda x: jnp.asarray(np.asarray(x, dtype=float))  # noqa: E731
+    return Radiation(pair_sigma=f64(sigma), pair_omega=f64(omega), real_poles=f64(real), b=f64(b), c=f64(c))
+
+
 def assemble(
     array: ArrayDefinition | None = None,
     db: HydroDatabase | None = None,
@@ -112,7 +118,7 @@ def assemble(
         added_mass_inf=f64(db.added_mass_inf),
         added_mass_scale=f64(1.0),
         hydrostatic_stiffness=f64(db.hydrostatic_stiffness),
-        radiation=Radiation(a=f64(fit.a), b=f64(fit.b), c=f64(fit.c)),
+        radiation=_radiation_module(fit),
         damping_linear=f64(np.zeros((nb, 6)) if damping_linear is None else damping_linear),
         damping_quadratic=f64(np.zeros((nb, 6)) if damping_quadratic is None else damping_quadratic),
         forces=tuple(forces),

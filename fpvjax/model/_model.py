@@ -24,15 +24,47 @@ from ._forces import ForceElement
 
 
 class Radiation(eqx.Module):
-    """Radiation memory :math:`\\dot z = A z + B \\dot q`, :math:`F = -C z`."""
+    """Radiation memory in real modal form: :math:`\\dot z = A z + B \\dot q`, :math:`F = -C z`,
+    with A block diagonal (2x2 blocks [[sigma, omega], [-omega, sigma]] for pole pairs,
+    1x1 for real poles), so the update costs O(order).
 
-    a: jnp.ndarray
+    Attributes:
+        pair_sigma, pair_omega: (np,) real and imaginary parts of the pole pairs [1/s].
+        real_poles: (nx,) real poles [1/s].
+        b: (2 np + nx, n); c: (n, 2 np + nx).
+    """
+
+    pair_sigma: jnp.ndarray
+    pair_omega: jnp.ndarray
+    real_poles: jnp.ndarray
     b: jnp.ndarray
     c: jnp.ndarray
 
     @property
     def order(self) -> int:
-        return self.a.shape[0]
+        return self.b.shape[0]
+
+    @property
+    def a(self) -> jnp.ndarray:
+        """The dense (order, order) state matrix (for linear analysis and peers; not used in the ODE)."""
+        npair = self.pair_sigma.shape[0]
+        top = jnp.concatenate([jnp.diag(self.pair_sigma), jnp.diag(self.pair_omega)], axis=1)
+        mid = jnp.concatenate([-jnp.diag(self.pair_omega), jnp.diag(self.pair_sigma)], axis=1)
+        pairs = jnp.concatenate([top, mid], axis=0)
+        nx = self.real_poles.shape[0]
+        out = jnp.zeros((2 * npair + nx, 2 * npair + nx))
+        out = out.at[: 2 * npair, : 2 * npair].set(pairs)
+        return out.at[2 * npair :, 2 * npair :].set(jnp.diag(self.real_poles))
+
+    def state_derivative(self, z, v):
+        npair = self.pair_sigma.shape[0]
+        zr, zi, zx = z[:npair], z[npair : 2 * npair], z[2 * npair :]
+        dz = jnp.concatenate([
+            self.pair_sigma * zr + self.pair_omega * zi,
+            -self.pair_omega * zr + self.pair_sigma * zi,
+            self.real_poles * zx,
+        ])
+        return dz + self.b @ v
 
 
 class State(eqx.Module):
@@ -146,7 +178,7 @@ class Model(eqx.Module):
             + f_elem.reshape(-1)
         )
         acc = minv @ force
-        dz = self.radiation.a @ y.z + self.radiation.b @ vf
+        dz = self.radiation.state_derivative(y.z, vf)
         return State(q=y.v, v=acc.reshape(nb, 6), z=dz, elements=d_elem)
 
     def mechanical_energy(self, y: State) -> jnp.ndarray:

@@ -84,6 +84,32 @@ def _transfer(a, b, c, omega):
     return c[None] @ _resolvent_times(a, b, np.asarray(omega, dtype=float))
 
 
+def real_modal_form(a, b, c):
+    """The same system in real block-diagonal (modal) coordinates.
+
+    A conjugate pole pair sigma +- i omega with eigenvector v_r +- i v_i becomes the
+    2x2 block [[sigma, omega], [-omega, sigma]] on the states (v_r, v_i); a real pole a
+    1x1 block.  The transfer function is unchanged and the state update costs O(order)
+    instead of O(order^2).
+
+    Returns:
+        (pair_sigma (np,), pair_omega (np,), real_poles (nx,), b' (2np + nx, n), c' (n, 2np + nx));
+        states are ordered [real parts of the pairs, imaginary parts of the pairs, real poles].
+    """
+    lam, vec = np.linalg.eig(a)
+    pair = lam.imag > 1e-9 * np.abs(lam).max()
+    real = np.abs(lam.imag) <= 1e-9 * np.abs(lam).max()
+    vp = vec[:, pair]
+    # normalise each eigenvector for conditioning (any complex scale is allowed)
+    vp = vp / np.linalg.norm(vp, axis=0)
+    vx = np.real(vec[:, real])
+    vx = vx / np.linalg.norm(vx, axis=0)
+    t = np.concatenate([vp.real, vp.imag, vx], axis=1)
+    b_m = np.linalg.solve(t, b)
+    c_m = c @ t
+    return lam[pair].real, lam[pair].imag, lam[real].real, b_m, c_m
+
+
 def retardation_kernel(omega, damping, t, *, tail_power: float = 3.0, omega_cut: float | None = None):
     r""":math:`K(t) = (2/\pi)\int_0^\infty B(\omega)\cos\omega t\,d\omega` by trapezoidal quadrature.
 
