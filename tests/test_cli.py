@@ -62,3 +62,16 @@ def test_demo_json(capsys):
     assert data["channels"]["body1_heave"]["amplitude"] == pytest.approx(0.0225, rel=0.1)
     # mooring lines stay near their 0.245 N pretension
     assert 0.2 < data["channels"]["line1_tension"]["min"] < 0.245 < data["channels"]["line1_tension"]["max"] < 0.3
+
+
+def test_hydro_build_json_loads_the_shipped_database(capsys, tmp_path, db):
+    out_file = tmp_path / "db.nc"
+    code, out, _ = _run(capsys, "hydro", "build", "--out", str(out_file), "--json")
+    assert code == 0
+    info = json.loads(out)
+    assert info["bodies"] == [f"body{i}" for i in range(1, 7)] and info["n_periods"] == 48
+    assert info["period_range_s"] == pytest.approx([0.2, 3.0])
+    assert info["panels_per_float"] == 326 and info["cache_key"] == db.attrs["cache_key"]
+    from fpvjax.hydro import HydroDatabase
+
+    assert HydroDatabase.from_netcdf(out_file).checksum() == db.checksum()

@@ -83,3 +83,26 @@ def test_bad_waves_are_refused(db):
         wave_load(MeasuredWave(t=np.array([0.0, 0.1, 0.3, 0.4]), eta=np.zeros(4)), db)
     with pytest.raises(WaveError, match="needs the simulation duration"):
         wave_load(IrregularWave(hs=0.04, tp=1.2), db)
+
+
+def test_mean_drift_regular_and_newman(db):
+    from fpvjax.waves._waves import drift_coefficients
+
+    period = 0.5
+    wave = RegularWave(height=0.02, period=period, ramp_duration=0.0)
+    plain, drifting = wave_load(wave, db), wave_load(wave, db, drift=True)
+    ts = jnp.linspace(0.0, 10 * period, 2001)[:-1]
+    mean_extra = np.asarray(jax.vmap(drifting.force)(ts) - jax.vmap(plain.force)(ts)).mean(axis=0)
+    expected = 0.01**2 * drift_coefficients(db, 2 * np.pi / period, 0.0)[0]
+    np.testing.assert_allclose(mean_extra, expected, rtol=1e-10, atol=1e-12 * np.abs(expected).max())
+    assert expected[0] > 0  # waves push the upwave float downwave (+x)
+    # irregular sea: the time mean of Newman's force is sum a_i^2 D(omega_i)
+    sea = IrregularWave(hs=0.03, tp=0.5, n_components=64, seed=2, ramp_duration=0.0)
+    duration = 400.0
+    f0 = wave_load(sea, db, duration=duration)
+    f1 = wave_load(sea, db, duration=duration, drift=True)
+    omega, eta_c, _ = irregular_components(sea, db)
+    target = (np.abs(eta_c)[:, None] ** 2 * drift_coefficients(db, omega, 0.0)).sum(axis=0)
+    mean = np.asarray(f1.values - f0.values).mean(axis=0)
+    surge = np.arange(6) * 6
+    np.testing.assert_allclose(mean[surge], target[surge], rtol=0.02)

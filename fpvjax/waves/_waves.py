@@ -95,16 +95,36 @@ def _check_positive(**kw):
             raise WaveError(f"wave {k} must be a positive number, got {v!r}.")
 
 
-def regular_load(wave: RegularWave, db: HydroDatabase) -> HarmonicLoad:
+_DRIFT_DOFS = (0, 1, 5)  # the database's drift coefficients are surge, sway, yaw
+
+
+def drift_coefficients(db: HydroDatabase, omega, heading_deg: float) -> np.ndarray:
+    """Mean drift per unit amplitude squared mapped onto the DOF vector: (n_omega, 6 nb) [N/m^2, N m/m^2]."""
+    if db.mean_drift is None:
+        raise WaveError("this hydrodynamic database has no drift coefficients. Suggested solution: rebuild it with drift=True.")
+    ih = db.heading_index(heading_deg)
+    d = db.interp("mean_drift", omega)[:, ih]  # (nw, nb, 3)
+    out = np.zeros((d.shape[0], db.n_bodies, 6))
+    out[:, :, list(_DRIFT_DOFS)] = d
+    return out.reshape(d.shape[0], -1)
+
+
+def regular_load(wave: RegularWave, db: HydroDatabase, drift: bool = False) -> HarmonicLoad:
+    """First-order load of a regular wave; with ``drift`` also its constant mean drift a^2 D(omega)
+    (as an omega = 0 harmonic, under the same start-up ramp)."""
     _check_positive(height=wave.height, period=wave.period)
     check_steepness(wave.height, wave.period, db.water_depth, db.g)
     w = 2 * np.pi / wave.period
     eta = 0.5 * wave.height * np.exp(1j * wave.phase)
     f = eta * db.excitation_at(w, wave.heading_deg)[0]
     ramp = 3.0 * wave.period if wave.ramp_duration is None else wave.ramp_duration
+    omega, f_re, f_im, e_re, e_im = [w], [f.real], [f.imag], [eta.real], [eta.imag]
+    if drift:
+        mean = abs(eta) ** 2 * drift_coefficients(db, w, wave.heading_deg)[0]
+        omega, f_re, f_im, e_re, e_im = omega + [0.0], f_re + [mean], f_im + [np.zeros_like(mean)], e_re + [0.0], e_im + [0.0]
     return HarmonicLoad(
-        omega=jnp.array([w]), force_re=jnp.asarray(f.real[None]), force_im=jnp.asarray(f.imag[None]),
-        eta_re=jnp.array([eta.real]), eta_im=jnp.array([eta.imag]), ramp_duration=jnp.asarray(float(ramp)),
+        omega=jnp.asarray(omega), force_re=jnp.asarray(np.array(f_re)), force_im=jnp.asarray(np.array(f_im)),
+        eta_re=jnp.asarray(e_re), eta_im=jnp.asarray(e_im), ramp_duration=jnp.asarray(float(ramp)),
     )
 
 
@@ -129,7 +149,23 @@ def irregular_components(wave: IrregularWave, db: HydroDatabase):
     return omega, amp * np.exp(1j * phase), lost
 
 
-def irregular_load(wave: IrregularWave, db: HydroDatabase, duration: float, dt: float | None = None) -> SampledLoad:
+def newman_drift(t, omega, eta_c, coefficients):
+    r"""Slowly varying drift force by Newman's approximation, (nt, n) [N].
+
+    With per-component amplitudes :math:`a_i e^{i\epsilon_i}` and drift coefficients
+    :math:`D_i` (per unit amplitude squared),
+    :math:`F(t) = 2\,\Big(\sum_i a_i\,\mathrm{sgn}(D_i)\sqrt{|D_i|}\cos(\omega_i t+\epsilon_i)\Big)
+    \Big(\sum_i a_i\sqrt{|D_i|}\cos(\omega_i t+\epsilon_i)\Big)`, which is Newman's
+    :math:`2(\sum_i a_i\sqrt{D_i}\cos(\cdot))^2` where D keeps one sign and whose mean is
+    :math:`\sum_i a_i^2 D_i` in any case.
+    """
+    root = np.sqrt(np.abs(coefficients))  # (nc, n)
+    e = np.cos(np.outer(t, omega) + np.angle(eta_c)[None, :]) * np.abs(eta_c)[None, :]  # (nt, nc)
+    return 2.0 * (e @ (np.sign(coefficients) * root)) * (e @ root)
+
+
+def irregular_load(wave: IrregularWave, db: HydroDatabase, duration: float, dt: float | None = None,
+                   drift: bool = False) -> SampledLoad:
     omega, eta_c, _ = irregular_components(wave, db)
     x = db.excitation_at(omega, wave.heading_deg)  # (nc, n)
     dt = dt or min(0.005, 2 * np.pi / omega.max() / 20)
@@ -138,6 +174,8 @@ def irregular_load(wave: IrregularWave, db: HydroDatabase, duration: float, dt: 
     r = np.asarray(_ramp_np(t, ramp))
     e = np.exp(1j * np.outer(t, omega))  # (nt, nc)
     force = (e @ (eta_c[:, None] * x)).real * r[:, None]
+    if drift:
+        force = force + newman_drift(t, omega, eta_c, drift_coefficients(db, omega, wave.heading_deg)) * (r**2)[:, None]
     eta = (e @ eta_c).real * r
     return SampledLoad(t0=jnp.asarray(0.0), dt=jnp.asarray(dt), values=jnp.asarray(force), eta=jnp.asarray(eta))
 
@@ -187,16 +225,23 @@ def _ramp_np(t, duration):
     return 0.5 * (1.0 - np.cos(np.pi * x))
 
 
-def wave_load(wave, db: HydroDatabase, *, duration: float | None = None, dt: float | None = None):
-    """The JAX load of a wave on the floats of ``db`` (HarmonicLoad or SampledLoad)."""
+def wave_load(wave, db: HydroDatabase, *, duration: float | None = None, dt: float | None = None, drift: bool = False):
+    """The JAX load of a wave on the floats of ``db`` (HarmonicLoad or SampledLoad).
+
+    ``drift`` adds the mean wave drift force (constant for a regular wave, Newman's
+    slowly varying approximation for an irregular sea); off by default.
+    """
     if wave is None:
         return None
     if isinstance(wave, RegularWave):
-        return regular_load(wave, db)
+        return regular_load(wave, db, drift=drift)
     if isinstance(wave, IrregularWave):
         if duration is None:
             raise WaveError("an irregular wave needs the simulation duration to precompute its load.")
-        return irregular_load(wave, db, duration, dt)
+        return irregular_load(wave, db, duration, dt, drift=drift)
     if isinstance(wave, MeasuredWave):
+        if drift:
+            raise WaveError("drift for measured records is not available: the record has no component amplitudes. "
+                            "Suggested solution: use drift=False, or describe the sea as an IrregularWave.")
         return measured_load(wave, db)
     raise TypeError(f"unknown wave type {type(wave).__name__}; use RegularWave, IrregularWave or MeasuredWave.")
