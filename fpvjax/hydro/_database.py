@@ -178,7 +178,10 @@ class HydroDatabase:
             data["mean_drift"] = (("omega", "heading", "body", "drift_dof"), self.mean_drift)
         if self.mean_drift_total is not None:
             data["mean_drift_total"] = (("omega", "heading", "drift_dof"), self.mean_drift_total)
-        attrs = {k: (json.dumps(v) if not isinstance(v, (str, int, float)) else v) for k, v in self.attrs.items()}
+        attrs = {}
+        for k, v in self.attrs.items():
+            v = v.item() if isinstance(v, np.generic) else v  # attributes read back from netCDF are numpy scalars
+            attrs[k] = v if isinstance(v, (str, int, float)) else json.dumps(v)
         attrs.update(
             schema_version=SCHEMA_VERSION,
             phase_convention=PHASE_CONVENTION,
