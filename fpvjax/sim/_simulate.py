@@ -42,6 +42,8 @@ class SolverSettings:
         dt0: first step [s] (None: chosen by the solver).
         max_steps: step limit (None: 2000 per simulated second, at least 4096).
         adjoint: ``"recursive"`` (reverse mode, checkpointed), ``"forward"`` (forward mode) or ``"direct"``.
+        checkpoints: checkpoints of the reverse pass (None: diffrax's log-scaled default,
+            memory O(log steps), some recomputation; about the step count: no recomputation).
     """
 
     solver: str = "tsit5"
@@ -50,6 +52,7 @@ class SolverSettings:
     dt0: float | None = None
     max_steps: int | None = None
     adjoint: str = "recursive"
+    checkpoints: int | None = None
 
     def make_solver(self):
         table = {"tsit5": diffrax.Tsit5, "dopri5": diffrax.Dopri5, "dopri8": diffrax.Dopri8, "kvaerno5": diffrax.Kvaerno5}
@@ -59,7 +62,7 @@ class SolverSettings:
 
     def make_adjoint(self):
         if self.adjoint == "recursive":
-            return diffrax.RecursiveCheckpointAdjoint()
+            return diffrax.RecursiveCheckpointAdjoint(checkpoints=self.checkpoints)
         if self.adjoint == "forward":
             return diffrax.ForwardMode()
         if self.adjoint == "direct":
