@@ -59,6 +59,8 @@ from pathlib import Path
 
 import numpy as np
 
+from _machine import loadavg, machine_info as _machine_info  # noqa: E402
+
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
@@ -82,41 +84,12 @@ REPEAT_BELOW_S = 20.0  # repeat a run (timing only) while its wall time is below
 MAX_REPEATS = 3
 
 
-def loadavg() -> float:
-    return round(os.getloadavg()[0], 2)
-
-
 def machine_info() -> dict:
     import capytaine
     import scipy
     import xarray
 
-    cpu = "unknown"
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    try:
-        mem_gb = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES") / 2**30
-    except (ValueError, OSError):
-        mem_gb = None
-    return {
-        "nproc": os.cpu_count(),
-        "affinity": len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else None,
-        "cpu": cpu,
-        "memory_gib": round(mem_gb, 1) if mem_gb else None,
-        "platform": platform.platform(),
-        "python": platform.python_version(),
-        "capytaine": capytaine.__version__,
-        "numpy": np.__version__,
-        "scipy": scipy.__version__,
-        "xarray": xarray.__version__,
-        "threads_env": {k: os.environ.get(k) for k in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS") if os.environ.get(k)},
-        "shared_machine_note": "other users share the CPU; see load averages recorded with each timing",
-    }
+    return _machine_info({"capytaine": capytaine.__version__, "numpy": np.__version__, "scipy": scipy.__version__, "xarray": xarray.__version__})
 
 
 def mesh_info(array, h: float) -> dict:

@@ -71,6 +71,8 @@ from pathlib import Path
 
 import numpy as np
 
+from _machine import loadavg, machine_info as _machine_info  # noqa: E402
+
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -105,27 +107,10 @@ STAB_DAMPING = (0.05, 1e-4)
 TARGETS = {"realtime_factor_min": 100.0, "grad_over_forward_max": 4.0, "peer_speedup_min": 20.0}
 
 
-def loadavg() -> float:
-    return round(os.getloadavg()[0], 2)
-
-
 def machine_info() -> dict:
     import scipy
 
-    cpu = "unknown"
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    return {
-        "nproc": os.cpu_count(),
-        "affinity": len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else None,
-        "cpu": cpu,
-        "platform": platform.platform(),
-        "python": platform.python_version(),
+    return _machine_info({
         "jax": jax.__version__,
         "jaxlib": getattr(__import__("jaxlib"), "__version__", None),
         "diffrax": diffrax.__version__,
@@ -134,9 +119,7 @@ def machine_info() -> dict:
         "scipy": scipy.__version__,
         "jax_devices": [str(d) for d in jax.devices()],
         "jax_enable_x64": bool(jax.config.jax_enable_x64),
-        "threads_env": {k: os.environ.get(k) for k in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "XLA_FLAGS") if os.environ.get(k)},
-        "shared_machine_note": "other users share the CPU; load averages are recorded with every timing",
-    }
+    })
 
 
 def code_info() -> dict:
