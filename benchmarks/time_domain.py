@@ -2,7 +2,7 @@
 
 Usage::
 
-    python benchmarks/time_domain.py                      # full run (database from load_database())
+    python benchmarks/time_domain.py                      # full run (database from load_database(), ~10 min)
     python benchmarks/time_domain.py --db /tmp/fpvjax_default_db.nc
     python benchmarks/time_domain.py --quick --db ...     # smoke run: 10 s simulated, 2 repeats, JSON to /tmp
 
@@ -46,11 +46,18 @@ compile time is reported apart from the runs; each run ends with
    120 Hz, matrices taken from the assembled model.  Its surge/heave/pitch series
    must agree with fpvjax's to max|diff| / max|fpvjax| < ``AGREEMENT_TOL`` per
    DOF; fpvjax/peer speed ratio from the same run (target >= 20x).
-5. profile: solver steps (accepted/rejected), the cost of one right-hand-side
-   evaluation and of its radiation part (216-state matvecs) measured in a jitted
-   loop, the per-step overhead of diffrax beyond its 6 evaluations per step, the
-   Hankel singular values of the radiation model (how many states a balanced
-   truncation would keep) and the step count at looser tolerances.
+5. profile (timings: min of ``PROFILE_REPEATS``): solver steps (accepted/rejected);
+   the cost of one right-hand side and of its radiation update (the library's form,
+   dense or modal, beside a dense matvec of the same order) in jitted loops; diffrax's
+   per-step overhead beyond its 6 evaluations; what the save grids and the pytree
+   state cost (variants with motion-only / t1-only saving and a flat state array); a
+   benchmark-only prototype of the same equations (flat state, modal A_r, only q
+   saved); reverse mode with diffrax's default checkpoints vs one per step; a single
+   damping vs mass parameter in reverse mode; a vmap over 8 wave heights; the Hankel
+   singular values of the radiation model; steps and error at looser tolerances.
+
+Quick runs (10 s) carry a fixed cost of a few ms per solve and are noisier: use them
+as a smoke test, not for figures.
 
 Prints a table and writes ``benchmarks/results/time_domain.json`` (``--quick``:
 ``/tmp/time_domain_quick.json``).  The machine may be shared: the 1-minute load

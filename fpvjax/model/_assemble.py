@@ -26,7 +26,8 @@ _MEMORY_CACHE: dict[str, RadiationFit] = {}
 
 
 def _fit_key(db: HydroDatabase, tolerance: float) -> str:
-    return hashlib.sha256(f"{db.checksum()}|{tolerance}|v2".encode()).hexdigest()[:24]
+    # the tag names the fitting algorithm: change it whenever fit_radiation changes
+    return hashlib.sha256(f"{db.checksum()}|{tolerance}|v3-passive".encode()).hexdigest()[:24]
 
 
 def _save_fit(fit: RadiationFit, path: Path, key: str) -> None:

@@ -10,8 +10,9 @@ error control beats an implicit one per unit of accuracy.  Very stiff elements
 Gradients: reverse mode uses diffrax's ``RecursiveCheckpointAdjoint``
 (discretise-then-optimise: the gradient of the computed solution, exact to
 round-off, memory O(sqrt(steps)) by checkpointing); ``adjoint="forward"`` uses
-``ForwardMode`` for ``jax.jvp``/``jax.jacfwd``, cheaper with a handful of
-parameters (measured in ``benchmarks/time_domain.py``).
+``ForwardMode`` for ``jax.jvp``/``jax.jacfwd``: one jvp costs about 1.8 forward
+solves, so forward mode pays off for one or two parameters only; from three on,
+reverse mode is cheaper (measured in ``benchmarks/time_domain.py``).
 """
 
 from __future__ import annotations
