@@ -69,8 +69,6 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import os
-import platform
 import statistics
 import sys
 import time
@@ -273,7 +271,6 @@ def main(argv=None) -> int:
     settings_rec = SolverSettings(adjoint="recursive")
     settings_fwd = SolverSettings(adjoint="forward")
     max_steps = settings_rec.max_steps or max(4096, int(2000 * duration))  # as simulate()
-    y0 = model.initial_state()
     ts_sim = (jnp.asarray(t_motion), jnp.asarray(t_tension))
     ts_loss = (jnp.asarray(t_motion),)
     res: dict = {

@@ -199,8 +199,6 @@ def compute_database(array: ArrayDefinition, settings: HydroSettings | None = No
             added_mass=am, radiation_damping=bb, froude_krylov=fk, diffraction=diff,
             inertia=inertia, stiffness=stiffness, rho=env.rho, g=env.g, water_depth=env.water_depth,
         )
-    from ..array import array_to_dict as _to_dict
-
     return HydroDatabase(
         omega=omegas,
         heading=headings,
@@ -221,7 +219,7 @@ def compute_database(array: ArrayDefinition, settings: HydroSettings | None = No
         mean_drift=drift,
         mean_drift_total=drift_total,
         attrs={
-            "array": json.dumps(_to_dict(array)),
+            "array": json.dumps(array_to_dict(array)),
             "settings": json.dumps(dataclasses.asdict(settings)),
             "panels_per_float": panel_count(array.float_types[0], settings.panel_size),
             "lid": int(lid),

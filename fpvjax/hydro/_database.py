@@ -8,7 +8,6 @@ so the generalised index of DOF ``j`` of float ``i`` is ``6 i + j``.
 
 from __future__ import annotations
 
-import dataclasses
 import hashlib
 import json
 import os
@@ -250,9 +249,6 @@ class HydroDatabase:
                 f"hydrodynamic database {str(path)!r} is corrupted (checksum mismatch): delete it or rebuild it."
             )
         return db
-
-    def replace(self, **changes) -> HydroDatabase:
-        return dataclasses.replace(self, **changes)
 
 
 def _complex(re: np.ndarray, im: np.ndarray) -> np.ndarray:

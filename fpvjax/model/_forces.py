@@ -94,6 +94,3 @@ class ForceElement(eqx.Module):
         """Tunable leaves, with ``where`` relative to this element."""
         return []
 
-
-def zero_force(n_bodies: int):
-    return jnp.zeros((n_bodies, 6))

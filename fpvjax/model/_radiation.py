@@ -41,7 +41,6 @@ import logging
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.linalg as sla
 
 LOG = logging.getLogger(__name__)
 
@@ -141,7 +140,7 @@ def retardation_kernel(omega, damping, t, *, tail_power: float = 3.0, omega_cut:
     return ((2.0 / np.pi) * cos @ bg).reshape(len(t), n, n)
 
 
-def _era(h, order):
+def _era(h):
     """Ho-Kalman/Kung realisation of Markov parameters h[k] = C Ad^k B, k = 0..2m."""
     nt, n, _ = h.shape
     m = (nt - 1) // 2
@@ -282,7 +281,7 @@ def fit_radiation(
     t = np.arange(nt) * dt
     kt = retardation_kernel(omega, bs, t, omega_cut=np.pi / dt)
     # Markov parameters of the sampled system (impulse-invariant: h_k = K(k dt) dt).
-    u, s, vt, h1, m = _era(kt * dt, None)
+    u, s, vt, h1, m = _era(kt * dt)
     if orders is None:
         orders = tuple(f * n for f in (1, 2, 3, 4, 5, 6, 8, 10) if f * n <= len(s))
     check = np.linspace(0.02 * omega[0], 3.0 * omega[-1], 8 * len(omega))

@@ -29,12 +29,8 @@ def static_equilibrium(model: Model, *, rtol: float = 1e-10, atol: float = 1e-12
     Raises:
         RuntimeError: when Newton does not converge (e.g. a free DOF with no restoring force).
     """
-    # Newton on the residual scaled by the diagonal stiffness, so metres and radians weigh alike.
-    def fn(y, args):
-        return static_residual(y, args)
-
     solver = optx.Newton(rtol=rtol, atol=atol)
-    sol = optx.root_find(fn, solver, jnp.zeros(model.n_dofs), args=model, max_steps=max_steps, throw=False)
+    sol = optx.root_find(static_residual, solver, jnp.zeros(model.n_dofs), args=model, max_steps=max_steps, throw=False)
     if sol.result != optx.RESULTS.successful:
         raise RuntimeError(
             "the static equilibrium did not converge. Suggested solution: check that every float is held in "

@@ -17,6 +17,7 @@ import numpy as np
 
 from ..hydro import HydroDatabase, wavenumber
 from ..model._excitation import HarmonicLoad, SampledLoad
+from ..model._excitation import ramp as ramp_fn
 from ._spectra import jonswap, pierson_moskowitz, spectral_moment
 
 LOG = logging.getLogger(__name__)
@@ -171,7 +172,7 @@ def irregular_load(wave: IrregularWave, db: HydroDatabase, duration: float, dt: 
     dt = dt or min(0.005, 2 * np.pi / omega.max() / 20)
     t = np.arange(0.0, duration + 2 * dt, dt)
     ramp = 2.0 * wave.tp if wave.ramp_duration is None else wave.ramp_duration
-    r = np.asarray(_ramp_np(t, ramp))
+    r = np.asarray(ramp_fn(jnp.asarray(t), ramp))
     e = np.exp(1j * np.outer(t, omega))  # (nt, nc)
     force = (e @ (eta_c[:, None] * x)).real * r[:, None]
     if drift:
@@ -214,15 +215,8 @@ def measured_load(wave: MeasuredWave, db: HydroDatabase) -> SampledLoad:
     x = x * taper[:, None]
     force = np.fft.irfft(eta0[:, None] * x, npad, axis=0)[:n]
     eta_origin = np.fft.irfft(eta0, npad)[:n]
-    r = _ramp_np(t - t[0], wave.ramp_duration)
+    r = np.asarray(ramp_fn(jnp.asarray(t - t[0]), wave.ramp_duration))
     return SampledLoad(t0=jnp.asarray(t[0]), dt=jnp.asarray(h), values=jnp.asarray(force * r[:, None]), eta=jnp.asarray(eta_origin * r))
-
-
-def _ramp_np(t, duration):
-    if duration <= 0:
-        return np.ones_like(t)
-    x = np.clip(t / duration, 0.0, 1.0)
-    return 0.5 * (1.0 - np.cos(np.pi * x))
 
 
 def wave_load(wave, db: HydroDatabase, *, duration: float | None = None, dt: float | None = None, drift: bool = False):
