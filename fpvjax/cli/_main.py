@@ -135,7 +135,20 @@ def build_parser() -> argparse.ArgumentParser:
     params.add_argument("--array")
     params.add_argument("--json", action="store_true")
     params.set_defaults(func=_cmd_params)
+    for module in _command_modules():
+        module.register(sub)
     return p
+
+
+def _command_modules():
+    """The subcommand modules ``fpvjax/cli/_cmd_*.py``; each has ``register(subparsers)``."""
+    import importlib
+    import pkgutil
+
+    from . import __path__ as here
+
+    names = sorted(m.name for m in pkgutil.iter_modules(here) if m.name.startswith("_cmd_"))
+    return [importlib.import_module(f"{__package__}.{n}") for n in names]
 
 
 def main(argv=None) -> int:
