@@ -4,6 +4,10 @@ Time in s, signals in SI units. No JAX here: these run on test data and on simul
 output alike, after the simulation.
 """
 
+from ._compare import (
+    compare_runs as compare_runs,
+    time_lag as time_lag,
+)
 from ._decay import (
     decay_analysis as decay_analysis,
     fit_linear_quadratic_damping as fit_linear_quadratic_damping,
@@ -36,3 +40,4 @@ from ._stats import (
     positive_peaks as positive_peaks,
     statistics as statistics,
 )
+from ._summary import channel_summary as channel_summary, run_summary as run_summary

@@ -8,31 +8,18 @@ with code 2 and a message that says what to change.
 from __future__ import annotations
 
 import argparse
-import json
 import logging
 import sys
 
 import numpy as np
 
-from ..array import DOF_NAMES, ArrayDefinitionError, default_array, load_array
+from ..array import DOF_NAMES, ArrayDefinitionError
 from ..hydro import HydroDatabaseError
+from ..model import ParameterError
+from ..sim import SimulationError
+from ._common import CliError, array_from as _array, emit as _emit
 
 LOG = logging.getLogger("fpvjax")
-
-
-class CliError(Exception):
-    """Bad command-line input: reported on stderr with exit code 2."""
-
-
-def _array(path):
-    return load_array(path) if path else default_array()
-
-
-def _emit(obj, as_json: bool, text: str):
-    if as_json:
-        sys.stdout.write(json.dumps(obj) + "\n")
-    else:
-        sys.stdout.write(text + "\n")
 
 
 def _cmd_hydro_build(args):
@@ -158,7 +145,10 @@ def main(argv=None) -> int:
                         format="%(levelname)s %(name)s: %(message)s")
     try:
         args.func(args)
-    except (CliError, ArrayDefinitionError, HydroDatabaseError, ValueError) as err:
+    except (CliError, ArrayDefinitionError, HydroDatabaseError, ParameterError, ValueError, FileNotFoundError) as err:
         sys.stderr.write(f"fpvjax: error: {err}\n")
         return 2
+    except SimulationError as err:
+        sys.stderr.write(f"fpvjax: simulation failed: {err}\n")
+        return 3
     return 0

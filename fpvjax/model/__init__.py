@@ -16,3 +16,4 @@ from ._radiation import RadiationFit as RadiationFit, fit_radiation as fit_radia
 from ._ropes import Ropes as Ropes, ropes_from_array as ropes_from_array, smooth_ramp as smooth_ramp
 from ._spring import DofSpring as DofSpring, dof_spring as dof_spring
 from ._mooring_qs import QuasiStaticMooring as QuasiStaticMooring, quasi_static_mooring as quasi_static_mooring
+from ._units import UnitError as UnitError, parse_quantity as parse_quantity, unit_factor as unit_factor

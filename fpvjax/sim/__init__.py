@@ -8,3 +8,10 @@ from ._simulate import (
     solve as solve,
 )
 from ._statics import static_equilibrium as static_equilibrium, static_residual as static_residual
+from ._run import (
+    CaseRun as CaseRun,
+    case_model as case_model,
+    force_elements as force_elements,
+    run_case as run_case,
+    simulation_to_run as simulation_to_run,
+)

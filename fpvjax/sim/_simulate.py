@@ -56,6 +56,11 @@ class SolverSettings:
     max_steps: int | None = None
     adjoint: str = "recursive"
     checkpoints: int | None = None
+    progress: bool = False
+
+    def make_progress_meter(self):
+        """A tqdm bar on stderr over simulated time when ``progress`` is set (diffrax's meter)."""
+        return diffrax.TqdmProgressMeter(refresh_steps=200) if self.progress else diffrax.NoProgressMeter()
 
     def make_solver(self):
         table = {"tsit5": diffrax.Tsit5, "dopri5": diffrax.Dopri5, "dopri8": diffrax.Dopri8, "kvaerno5": diffrax.Kvaerno5}
@@ -98,6 +103,7 @@ def solve(model: Model, load, y0: State, t_save: tuple, t1, settings: SolverSett
         saveat=saveat,
         stepsize_controller=diffrax.PIDController(rtol=settings.rtol, atol=settings.atol),
         max_steps=max_steps,
+        progress_meter=settings.make_progress_meter(),
         adjoint=settings.make_adjoint(t1),
         throw=False,
     )

@@ -1,0 +1,78 @@
+"""Helpers shared by the subcommands: ``--param`` values with units, common arguments, JSON output."""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+
+from ..array import default_array, load_array
+
+
+class CliError(ValueError):
+    """Bad command-line input: reported on stderr with exit code 2."""
+
+
+def array_from(path):
+    return load_array(path) if path else default_array()
+
+
+def emit(obj, as_json: bool, text: str):
+    """Print ``obj`` as one strict-JSON line (NaN/inf become null) or ``text``."""
+    if as_json:
+        sys.stdout.write(json.dumps(_strict(obj)) + "\n")
+    else:
+        sys.stdout.write(text + "\n")
+
+
+def _strict(x):
+    if isinstance(x, dict):
+        return {str(k): _strict(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_strict(v) for v in x]
+    if isinstance(x, float) and not math.isfinite(x):
+        return None
+    return x
+
+
+def split_assignment(text: str, option: str = "--param") -> tuple[str, str]:
+    if "=" not in text:
+        raise CliError(f"{option} {text!r}: write NAME=VALUE (e.g. ropes.straight.stiffness=0.183N/mm); "
+                       "`fpvjax params` lists the names and units.")
+    name, value = text.split("=", 1)
+    name, value = name.strip(), value.strip()
+    if not name or not value:
+        raise CliError(f"{option} {text!r}: both NAME and VALUE are needed.")
+    return name, value
+
+
+def parse_params(model, assignments, option: str = "--param") -> dict:
+    """``["NAME=VALUE[unit]", ...]`` -> {NAME: SI value}, checked against the model's parameter names and units."""
+    from ..model import model_parameters, parse_quantity
+
+    table = model_parameters(model)
+    out = {}
+    for text in assignments or ():
+        name, value = split_assignment(text, option)
+        if name not in table:
+            close = [n for n in table if n.split(".")[0] == name.split(".")[0]][:6]
+            raise CliError(f"{option}: unknown parameter {name!r}. Suggested solution: run `fpvjax params` for the list"
+                           + (f"; similar names: {', '.join(close)}" if close else "") + ".")
+        si = parse_quantity(value, table[name].unit, f"{option} {name}")
+        if not math.isfinite(si):
+            raise CliError(f"{option} {name}: the value must be finite, got {value!r}.")
+        if table[name].positive and si <= 0:
+            raise CliError(f"{option} {name}: must be > 0 [{table[name].unit}], got {value!r}.")
+        out[name] = si
+    return out
+
+
+def add_model_arguments(p, *, case_required: bool = True):
+    """--case, --cases, --array, --param, --mooring: the arguments that pick a model and a load case."""
+    p.add_argument("--case", required=case_required, help="load case: WR1-WR10, WIRR1-WIRR3, or one from --cases")
+    p.add_argument("--cases", help="TOML file with extra [[case]] definitions")
+    p.add_argument("--array", help="array definition TOML (default: the reference 3x2)")
+    p.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
+                   help="set a model leaf, value in its SI unit or with a unit (0.183N/mm); repeatable")
+    p.add_argument("--mooring", choices=("quasi-static", "lumped", "auto"), default="quasi-static",
+                   help="mooring line model (default quasi-static; auto = as the array definition says)")

@@ -1,0 +1,141 @@
+"""Run a load case on an array and return it as a measured-run-format :class:`~fpvjax.io.Run`.
+
+This is the path behind ``fpvjax simulate``, the synthetic-experiment generator,
+calibration and sweeps: an array definition and a load case become a model (ropes
+and mooring from the array, the case's reference damping, user parameters on top),
+the model is simulated from its static equilibrium, and the result is written with
+the channel names of ``shared/spec/measured-data.md`` (motions relative to the
+static position, tensions at the float ends), so simulated and measured runs are
+interchangeable everywhere.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..array import DOF_NAMES, ArrayDefinition, default_array
+from ..cases import LoadCase, load_case
+from ..io import Run
+from ._simulate import Simulation, SolverSettings, simulate
+from ._statics import static_equilibrium
+
+MOORING_MODELS = ("auto", "quasi-static", "lumped")
+
+
+def force_elements(array: ArrayDefinition, *, mooring: str = "auto") -> tuple:
+    """The ropes and mooring elements of ``array``.
+
+    ``mooring``: ``"quasi-static"`` (massless line in series with its spring),
+    ``"lumped"`` (lumped-mass lines), or ``"auto"`` (each line as its definition's
+    ``model`` field says).
+    """
+    from ..model import quasi_static_mooring, ropes_from_array
+
+    if mooring not in MOORING_MODELS:
+        raise ValueError(f"mooring must be one of {MOORING_MODELS}, got {mooring!r}.")
+    elements = [ropes_from_array(array)] if array.ropes else []
+    if array.mooring_lines:
+        if mooring == "quasi-static":
+            elements.append(quasi_static_mooring(array))
+        else:
+            from ..model import mooring_from_array
+
+            elements.extend(mooring_from_array(array, model=None if mooring == "auto" else mooring))
+    return tuple(elements)
+
+
+def case_model(array: ArrayDefinition | None = None, case: LoadCase | str | None = None, *, params: dict | None = None,
+               db=None, mooring: str = "quasi-static", forces: tuple | None = None):
+    """(model, database) for ``case`` on ``array``: the case's reference parameters, then ``params`` (SI).
+
+    ``forces`` replaces the array's ropes and mooring (e.g. to add a discovered effect).
+    """
+    from ..hydro import load_database
+    from ..model import assemble, set_parameters
+
+    array = array or default_array()
+    db = db if db is not None else load_database(array)
+    elements = force_elements(array, mooring=mooring) if forces is None else tuple(forces)
+    model = assemble(array, db, forces=elements)
+    values = {}
+    if case is not None:
+        values.update(load_case(case).parameters())
+    values.update(params or {})
+    return set_parameters(model, values), db
+
+
+@dataclass(frozen=True)
+class CaseRun:
+    """A simulated case: the run (measured-run format), the raw simulation, the model and its static position."""
+
+    run: Run
+    simulation: Simulation
+    model: object
+    q_static: np.ndarray
+    case: LoadCase
+
+
+def _natural(name: str):
+    """Sort key: line channels before rope channels, then by number (rope2 before rope10)."""
+    import re
+
+    m = re.fullmatch(r"([a-z_]+?)(\d+)(_.*)?", name)
+    return (name, 0, "") if m is None else ({"line": "0", "rope": "1"}.get(m.group(1), m.group(1)), int(m.group(2)), m.group(3) or "")
+
+
+def simulation_to_run(sim: Simulation, q_static, *, case: LoadCase | None = None, attrs: dict | None = None) -> Run:
+    """The channels of ``sim`` with the names of the measured-run spec (motions relative to ``q_static``)."""
+    channels = {}
+    q = np.asarray(sim.q) - (0.0 if q_static is None else np.asarray(q_static)[None])
+    for i in range(q.shape[1]):
+        for j, dof in enumerate(DOF_NAMES):
+            channels[f"body{i + 1}_{dof}"] = (sim.t, q[:, i, j])
+    for name, x in sorted(sim.outputs.items(), key=lambda kv: _natural(kv[0])):
+        if name.endswith("_tension"):
+            channels[name] = (sim.t_tension, np.asarray(x))
+    channel_attrs = {}
+    if case is not None and case.is_wave:
+        channels["wave_elevation"] = (sim.t, np.asarray(sim.elevation))
+        channel_attrs["wave_elevation"] = {"x": 0.0, "y": 0.0}
+    run_attrs = {"kind": "decay", "scale": 1.0, "source": "synthetic: fpvjax simulation"}
+    if case is not None:
+        run_attrs.update(case=case.name, kind=case.kind)
+        if case.is_wave:
+            run_attrs.update(wave_height=case.wave_height, wave_period=case.wave_period, heading=case.heading_deg)
+    run_attrs.update(attrs or {})
+    return Run(channels=channels, attrs=run_attrs, channel_attrs=channel_attrs)
+
+
+def run_case(case: LoadCase | str, array: ArrayDefinition | None = None, *, duration: float | None = None,
+             params: dict | None = None, model=None, db=None, mooring: str = "quasi-static",
+             settings: SolverSettings | None = None, q0=None, v0=None, attrs: dict | None = None,
+             from_rest: bool = True) -> CaseRun:
+    """Simulate ``case`` (name or :class:`LoadCase`) on ``array`` (default: the reference 3x2).
+
+    The floats start at their static equilibrium (``from_rest``) plus ``q0``/``v0``;
+    ``model`` (with ``db``) skips the assembly (used by calibration and sweeps).
+    """
+    from ..waves import wave_load
+
+    case = load_case(case)
+    array = array or default_array()
+    if model is None:
+        model, db = case_model(array, case, params=params, db=db, mooring=mooring)
+    elif params:
+        from ..model import set_parameters
+
+        model = set_parameters(model, params)
+    if db is None and case.is_wave:
+        from ..hydro import load_database
+
+        db = load_database(array)
+    duration = float(case.duration if duration is None else duration)
+    load = wave_load(case.wave(), db, duration=duration) if case.is_wave else None
+    q_static = np.asarray(static_equilibrium(model)) if (from_rest and model.forces) else np.zeros((model.n_bodies, 6))
+    q_start = q_static + (0.0 if q0 is None else np.asarray(q0))
+    sim = simulate(model, load, duration=duration, q0=q_start, v0=v0, settings=settings)
+    names = {"array": array.name, "duration_s": duration}
+    run = simulation_to_run(sim, q_static, case=case, attrs={**names, **(attrs or {})})
+    return CaseRun(run=run, simulation=sim, model=model, q_static=q_static, case=case)
