@@ -15,3 +15,5 @@ from ._run import (
     run_case as run_case,
     simulation_to_run as simulation_to_run,
 )
+from ._pure import channels as channels, check_result as check_result, default_max_steps as default_max_steps
+from ._statics import static_solve as static_solve

@@ -1,0 +1,83 @@
+"""The differentiable forward map behind calibration, sweeps and sensitivities.
+
+:func:`channels` is pure JAX: model leaves in, the run's channels out (measured-run
+names, motions relative to the static position solved inside, tensions at the float
+ends), so ``jax.grad``, ``jax.jacfwd`` and ``jax.vmap`` go straight through the
+static solve (implicit function theorem) and the time integration (diffrax).  It
+returns the solver's result code instead of raising, because a ``vmap``-ed batch
+cannot raise per member; :func:`check_result` turns codes into errors on the host.
+"""
+
+from __future__ import annotations
+
+import diffrax
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ..array import DOF_NAMES
+from ._simulate import SimulationError, SolverSettings, _explain, solve
+from ._statics import static_solve
+
+
+def default_max_steps(duration: float) -> int:
+    return max(4096, int(2000 * duration))
+
+
+def channels(model, load, t_motion, t_tension, *, duration: float, settings: SolverSettings | None = None,
+             max_steps: int | None = None, q0=None, v0=None, from_rest: bool = True):
+    """Channels of one simulated run, pure and differentiable.
+
+    Args:
+        model: the assembled model (any leaves may be traced).
+        load: wave load (or None for calm water).
+        t_motion, t_tension: output times [s] of motions and tensions.
+        duration: end time [s] (a Python float).
+        q0, v0: offsets from the static position and initial velocities (nbody, 6).
+        from_rest: start from the static equilibrium (solved inside, differentiably).
+    Returns:
+        (dict name -> (nt,) array, diffrax result code).
+    """
+    settings = settings or SolverSettings()
+    max_steps = max_steps or settings.max_steps or default_max_steps(duration)
+    nb = model.n_bodies
+    q_static = static_solve(model)[0] if (from_rest and model.forces) else jnp.zeros((nb, 6))
+    q_start = q_static + (0.0 if q0 is None else jnp.asarray(q0))
+    y0 = model.initial_state(q_start, v0)
+    (motion, tension), result, _ = solve(model, load, y0, (jnp.asarray(t_motion), jnp.asarray(t_tension)),
+                                         float(duration), settings, max_steps)
+    out = {}
+    rel = motion.q - q_static[None]
+    for i in range(nb):
+        for j, dof in enumerate(DOF_NAMES):
+            out[f"body{i + 1}_{dof}"] = rel[:, i, j]
+    if model.forces:
+        def at(t, y):
+            o = {}
+            for e, s in zip(model.forces, y.elements):
+                o.update(e.outputs(t, y.q, y.v, s, model))
+            return o
+
+        out.update({k: v for k, v in jax.vmap(at)(jnp.asarray(t_tension), tension).items() if k.endswith("_tension")})
+    return out, result
+
+
+def _code(item) -> np.ndarray:
+    return np.atleast_1d(np.asarray(item._value if hasattr(item, "_value") else item))
+
+
+def check_result(result, settings: SolverSettings | None = None, max_steps: int | None = None, values=None) -> None:
+    """Raise :class:`SimulationError` (with advice) for failed or non-finite members of a (batched) solve."""
+    settings = settings or SolverSettings()
+    codes = _code(result)
+    bad = np.flatnonzero(codes != _code(diffrax.RESULTS.successful)[0])
+    if bad.size:
+        first = int(codes[bad[0]])
+        item = (diffrax.RESULTS.max_steps_reached if first == _code(diffrax.RESULTS.max_steps_reached)[0]
+                else diffrax.RESULTS.singular)
+        raise SimulationError(f"{bad.size} of {codes.size} simulations failed (first: member {int(bad[0])}): "
+                              + _explain(item, settings, max_steps or 0))
+    for name, x in (values or {}).items():
+        if not np.all(np.isfinite(np.asarray(x))):
+            raise SimulationError(f"channel {name} became non-finite. Suggested solution: check for unphysical "
+                                  "parameters (negative mass or stiffness) or tighten rtol/atol.")
