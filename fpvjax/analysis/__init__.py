@@ -1,4 +1,5 @@
-"""Post-processing of measured and simulated records: plain NumPy/SciPy on plain arrays.
+"""Post-processing of measured and simulated records: plain NumPy/SciPy on plain arrays
+(and, for the comparison of two runs, on :class:`fpvjax.io.Run`).
 
 Time in s, signals in SI units. No JAX here: these run on test data and on simulation
 output alike, after the simulation.
