@@ -86,7 +86,7 @@ def run(args):
     if args.plots:
         from ..plots import plot_run
 
-        summary["plots"] = [str(p) for p in plot_run(cr.run, args.plots)]
+        summary["plots"] = [str(p) for p in plot_run(cr.run, args.plots, array=array)]
     text = [f"{case.name} ({case.kind}) on {array.name}: {summary['duration_s']:.4g} s simulated in {wall:.1f} s "
             f"(including compilation), {summary['num_steps']} steps; steady window {summary['steady_window_s']}"]
     for name, c in summary["channels"].items():

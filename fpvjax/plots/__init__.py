@@ -16,3 +16,4 @@ from ._tension import (
     plot_tension_statistics as plot_tension_statistics,
 )
 from ._timeseries import plot_time_series as plot_time_series
+from ._mode import plot_mode_shape as plot_mode_shape

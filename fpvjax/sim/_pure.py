@@ -11,13 +11,21 @@ cannot raise per member; :func:`check_result` turns codes into errors on the hos
 from __future__ import annotations
 
 import diffrax
+import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
 
 from ..array import DOF_NAMES
 from ._simulate import SimulationError, SolverSettings, _explain, solve
-from ._statics import static_solve
+from ._statics import static_state
+
+
+def with_element_states(y0, elements):
+    """``y0`` with the element states replaced (e.g. by the lines' static shapes); None keeps them."""
+    if elements is None or y0.elements is None:
+        return y0
+    return eqx.tree_at(lambda y: y.elements, y0, elements, is_leaf=lambda x: x is None)
 
 
 def default_max_steps(duration: float) -> int:
@@ -41,9 +49,11 @@ def channels(model, load, t_motion, t_tension, *, duration: float, settings: Sol
     settings = settings or SolverSettings()
     max_steps = max_steps or settings.max_steps or default_max_steps(duration)
     nb = model.n_bodies
-    q_static = static_solve(model)[0] if (from_rest and model.forces) else jnp.zeros((nb, 6))
+    q_static, elements = jnp.zeros((nb, 6)), None
+    if from_rest and model.forces:
+        q_static, elements, _ = static_state(model)
     q_start = q_static + (0.0 if q0 is None else jnp.asarray(q0))
-    y0 = model.initial_state(q_start, v0)
+    y0 = with_element_states(model.initial_state(q_start, v0), elements)
     (motion, tension), result, _ = solve(model, load, y0, (jnp.asarray(t_motion), jnp.asarray(t_tension)),
                                          float(duration), settings, max_steps)
     out = {}

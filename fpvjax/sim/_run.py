@@ -133,9 +133,12 @@ def run_case(case: LoadCase | str, array: ArrayDefinition | None = None, *, dura
         db = load_database(array)
     duration = float(case.duration if duration is None else duration)
     load = wave_load(case.wave(), db, duration=duration) if case.is_wave else None
-    q_static = np.asarray(static_equilibrium(model)) if (from_rest and model.forces) else np.zeros((model.n_bodies, 6))
+    q_static, elements = np.zeros((model.n_bodies, 6)), None
+    if from_rest and model.forces:
+        q_static, elements = static_equilibrium(model, with_elements=True)
+        q_static = np.asarray(q_static)
     q_start = q_static + (0.0 if q0 is None else np.asarray(q0))
-    sim = simulate(model, load, duration=duration, q0=q_start, v0=v0, settings=settings)
+    sim = simulate(model, load, duration=duration, q0=q_start, v0=v0, settings=settings, elements0=elements)
     names = {"array": array.name, "duration_s": duration}
     run = simulation_to_run(sim, q_static, case=case, attrs={**names, **(attrs or {})})
     return CaseRun(run=run, simulation=sim, model=model, q_static=q_static, case=case)

@@ -179,6 +179,7 @@ def simulate(
     tension_rate: float = 50.0,
     ts=None,
     settings: SolverSettings | None = None,
+    elements0=None,
 ) -> Simulation:
     """Simulate ``model`` under ``load`` (None: calm water, e.g. free decay) for ``duration`` seconds.
 
@@ -190,6 +191,8 @@ def simulate(
         motion_rate, tension_rate: output rates [Hz] (the tank's: 120 and 50).
         ts: explicit motion output times (overrides ``motion_rate``).
         settings: solver settings.
+        elements0: initial element states (e.g. the lines' static shapes from
+            ``static_equilibrium(model, with_elements=True)``); None: each element's own.
     Raises:
         SimulationError: the solve failed or produced non-finite values.
     """
@@ -199,7 +202,9 @@ def simulate(
     check_times(duration, load, [t_motion, t_tension])
     check_model(model)
     max_steps = settings.max_steps or max(4096, int(2000 * duration))
-    y0 = model.initial_state(q0, v0)
+    from ._pure import with_element_states
+
+    y0 = with_element_states(model.initial_state(q0, v0), elements0)
     ys, result, steps = solve(model, load, y0, (jnp.asarray(t_motion), jnp.asarray(t_tension)), float(duration), settings, max_steps)
     if result != diffrax.RESULTS.successful:
         raise SimulationError(_explain(result, settings, max_steps))
