@@ -23,6 +23,7 @@ import diffrax
 import equinox as eqx
 import jax
 import jax.numpy as jnp
+from jax.flatten_util import ravel_pytree
 import numpy as np
 
 from ..model._excitation import SampledLoad
@@ -82,14 +83,19 @@ class SolverSettings:
 
 
 def _vector_field(t, y, args):
-    model, load, minv = args
-    return model.vector_field(t, y, (load, minv))
+    model, load, minv, unravel = args
+    return ravel_pytree(model.vector_field(t, unravel(y), (load, minv)))[0]
 
 
 @eqx.filter_jit
 def solve(model: Model, load, y0: State, t_save: tuple, t1, settings: SolverSettings, max_steps: int):
-    """Pure, jit-able, differentiable solve.  Returns (states at each of ``t_save``, result code, number of steps)."""
+    """Pure, jit-able, differentiable solve.  Returns (states at each of ``t_save``, result code, number of steps).
+
+    The solver works on the state flattened into one vector (``ravel_pytree``): the same equations and the same
+    RMS error norm as on the :class:`State` pytree, with less per-step bookkeeping in diffrax.
+    """
     minv = jnp.linalg.inv(model.total_mass_matrix())
+    flat0, unravel = ravel_pytree(y0)
     term = diffrax.ODETerm(_vector_field)
     saveat = diffrax.SaveAt(subs=[diffrax.SubSaveAt(ts=ts) for ts in t_save])
     sol = diffrax.diffeqsolve(
@@ -98,8 +104,8 @@ def solve(model: Model, load, y0: State, t_save: tuple, t1, settings: SolverSett
         t0=0.0,
         t1=t1,
         dt0=settings.dt0,
-        y0=y0,
-        args=(model, load, minv),
+        y0=flat0,
+        args=(model, load, minv, unravel),
         saveat=saveat,
         stepsize_controller=diffrax.PIDController(rtol=settings.rtol, atol=settings.atol),
         max_steps=max_steps,
@@ -107,7 +113,8 @@ def solve(model: Model, load, y0: State, t_save: tuple, t1, settings: SolverSett
         adjoint=settings.make_adjoint(t1),
         throw=False,
     )
-    return sol.ys, sol.result, sol.stats["num_steps"]
+    ys = type(sol.ys)(jax.vmap(unravel)(y) for y in sol.ys)
+    return ys, sol.result, sol.stats["num_steps"]
 
 
 @dataclass(frozen=True)
