@@ -156,3 +156,21 @@ def test_simulate_bad_input_exits_2_and_writes_nothing(capsys, tmp_path, monkeyp
                           *(["x.nc"] if "--out" not in argv else []))
     assert code == 2 and out == "" and message in err
     assert list(tmp_path.iterdir()) == []
+
+
+def test_simulate_plots_and_compare(capsys, tmp_path):
+    """Two simulations that differ only in damping: `compare` sees no lag on the wave and a non-zero surge error."""
+    a, b, plots = tmp_path / "a.nc", tmp_path / "b.nc", tmp_path / "plots"
+    assert main(["simulate", "--case", "WR3", "--duration", "5", "--out", str(a), "--plots", str(plots), "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert {p.split("/")[-1] for p in data["plots"]} >= {"motions.png", "tensions.png", "plan.png"}
+    assert all((plots / p.split("/")[-1]).stat().st_size > 5000 for p in data["plots"])
+    assert main(["simulate", "--case", "WR3", "--duration", "5", "--param", "damping.quadratic.surge=0",
+                 "--out", str(b), "--json"]) == 0
+    capsys.readouterr()
+    assert main(["compare", str(a), str(b), "--plot", str(tmp_path / "cmp.png"), "--json"]) == 0
+    cmp = json.loads(capsys.readouterr().out)["channels"]
+    assert cmp["wave_elevation"]["rms_error"] == pytest.approx(0.0, abs=1e-12)
+    assert cmp["body1_surge"]["rms_error"] > 1e-5 and cmp["body1_heave"]["correlation"] > 0.99
+    assert (tmp_path / "cmp.png").stat().st_size > 5000
+    assert main(["compare", str(a), str(tmp_path / "missing.nc")]) == 2
