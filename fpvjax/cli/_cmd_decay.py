@@ -27,30 +27,11 @@ def register(sub):
     p.set_defaults(func=run)
 
 
-def decay_model(args):
-    """(array, model, db) of the decay: the moored array, or one float of its type alone and unmoored."""
-    from ..array import lattice_array
-    from ..cases import DECAY_DAMPING
-    from ..model import set_parameters
-    from ..sim import case_model
-
-    array = array_from(args.array)
-    if args.single:
-        ft = array.float_types[0]
-        array = lattice_array(1, 1, mooring=False, float_type=ft, environment=array.environment)
-    model, db = case_model(array, None)
-    defaults = {}
-    if not args.single and args.dof in ("surge", "sway"):
-        defaults[f"damping.quadratic.{args.dof}"] = DECAY_DAMPING  # the reference study's decay damping
-    return array, set_parameters(model, {**defaults, **parse_params(model, args.param)}), db, defaults
-
-
 def run(args):
-    from ..analysis import decay_analysis, fit_linear_quadratic_damping
-    from ..cases import LoadCase
     from ..io import write_run
     from ..model import parse_quantity
-    from ..sim import run_case
+    from ..sim import case_model
+    from ..sim._decay import decay_array, free_decay
 
     offset = parse_quantity(args.offset or DEFAULT_OFFSET[args.dof], _UNIT[args.dof], "--offset")
     if offset == 0 or not np.isfinite(offset):
@@ -58,44 +39,39 @@ def run(args):
     duration = args.duration or (5.0 if args.single else 30.0)
     if not duration > 0:
         raise CliError(f"--duration must be > 0, got {duration}.")
-    array, model, db, defaults = decay_model(args)
-    if not args.single and not model.forces:
-        raise CliError(f"array {array.name!r} has no mooring: use --single for an unmoored float.")
-    j = DOF_NAMES.index(args.dof)
-    q0 = np.zeros((model.n_bodies, 6))
-    q0[:, j] = offset
-    case = LoadCase(f"decay-{args.dof}", "decay", duration=duration)
-    cr = run_case(case, array, model=model, db=db, q0=q0, attrs={"dof": args.dof, "offset": offset})
-    t, x = cr.run.channel(f"body1_{args.dof}")
+    arr = decay_array(array_from(args.array), single=args.single)
+    model, db = case_model(arr, None)
+    params = parse_params(model, args.param)
     try:
-        decay = decay_analysis(t, x, min_amplitude=2e-3 * abs(offset))  # noise-free: follow the tail further
+        res = free_decay(args.dof, offset, array=arr, duration=duration, params=params, model=model, db=db,
+                         single=args.single)
     except ValueError as err:
-        raise CliError(f"the decay record is too short or too damped to analyse ({err}). "
-                       "Suggested solution: raise --duration or lower the damping.") from None
-    m = np.asarray(model.total_mass_matrix())
-    mass = float(m[j::6, j::6].sum())  # the whole array moving together in this DOF (A_inf)
-    out = {"dof": args.dof, "offset": offset, "moored": not args.single, "floats": model.n_bodies,
-           "duration_s": duration, "parameters": {**defaults, **parse_params(model, args.param)},
-           "natural_period_s": decay["period"], "undamped_period_s": decay["undamped_period"],
-           "damping_ratio": decay["mean_damping_ratio"], "n_cycles": int(decay["periods"].size),
+        raise CliError(f"the decay could not be analysed ({err}). Suggested solution: raise --duration or lower "
+                       "the damping.") from None
+    decay, fit, n = res["decay"], res["fit"], res["n_floats"]
+    out = {"dof": args.dof, "offset": offset, "moored": not args.single, "floats": n, "duration_s": duration,
+           "parameters": res["parameters"], "natural_period_s": decay["period"],
+           "undamped_period_s": decay["undamped_period"], "damping_ratio": decay["mean_damping_ratio"],
+           "n_cycles": int(decay["periods"].size),
            "peaks": {"time_s": decay["peak_time"].tolist(), "value": decay["peak_value"].tolist()}}
-    try:
-        fit = fit_linear_quadratic_damping(decay, mass=mass)
+    if fit is not None:
         out["damping_fit"] = {**{k: fit[k] for k in ("linear_damping", "quadratic_damping", "mass", "stiffness",
                                                       "residual_rms")},
-                              "per_float": {"linear_damping": fit["linear_damping"] / model.n_bodies,
-                                            "quadratic_damping": fit["quadratic_damping"] / model.n_bodies},
+                              "per_float": {"linear_damping": fit["linear_damping"] / n,
+                                            "quadratic_damping": fit["quadratic_damping"] / n},
                               "note": "totals for the floats moving together; mass includes A_inf"}
-    except ValueError as err:
-        fit, out["damping_fit"] = None, {"error": str(err)}
+    else:
+        out["damping_fit"] = {"error": "fewer than two cycles of different amplitude: linear and quadratic damping "
+                                       "cannot be separated"}
     if args.out:
-        write_run(cr.run, args.out)
+        write_run(res["run"], args.out)
         out["out"] = args.out
     if args.plot:
         from ..plots import plot_decay
 
+        t, x = res["run"].channel(f"body1_{args.dof}")
         plot_decay(t, x, decay=decay, fit=fit, channel=f"body1_{args.dof}",
-                   quantity="angle" if j >= 3 else "length", path=args.plot)
+                   quantity="angle" if DOF_NAMES.index(args.dof) >= 3 else "length", path=args.plot)
         out["plot"] = args.plot
     f = out["damping_fit"]
     text = [f"{'single float' if args.single else 'moored array'} {args.dof} decay from {offset:g}: period "

@@ -18,3 +18,4 @@ from ._run import (
 from ._pure import channels as channels, check_result as check_result, default_max_steps as default_max_steps
 from ._statics import static_solve as static_solve, static_state as static_state
 from ._modal import Mode as Mode, modal_analysis as modal_analysis, stiffness_matrix as stiffness_matrix
+from ._decay import free_decay as free_decay
