@@ -14,6 +14,9 @@ function (at omega -> infinity every depth is deep).
 
 from __future__ import annotations
 
+import contextlib
+import sys
+
 import logging
 
 import numpy as np
@@ -105,7 +108,9 @@ def solve_bodies(
                     problems.append(cpt.DiffractionProblem(body=grp, wave_direction=float(beta), omega=w, water_depth=depth, rho=rho, g=g))
 
     solver = cpt.BEMSolver()
-    results = solver.solve_all(problems, keep_details=keep_details, progress_bar=progress)
+    # capytaine's progress bar writes to stdout; keep stdout for results (``--json`` prints one object there)
+    with contextlib.redirect_stdout(sys.stderr):
+        results = solver.solve_all(problems, keep_details=keep_details, progress_bar=progress)
 
     nw, nh = omegas.size, headings.size
     added_mass = np.zeros((nw, n, n))

@@ -73,7 +73,7 @@ def plot_tension_statistics(stats, *, rope_kinds=None, quantities=("max", "mean"
                     f"stats[{key!r}] has no {q!r} (it has {sorted(stats[key])}). Suggested solution: pass "
                     "the dicts of fpvjax.analysis.statistics, or choose quantities it holds."
                 )
-            values.append(float(stats[key][q]))
+            values.append(np.nan if stats[key][q] is None else float(stats[key][q]))  # None: no peaks (JSON)
         ax.bar(x, values, color=colors, edgecolor="0.2", linewidth=0.5)
         ax.set_ylabel(f"{q.replace('_', ' ')} [N]")
         ax.grid(True, axis="y", alpha=0.3)
