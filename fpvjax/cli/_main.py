@@ -73,35 +73,17 @@ def _cmd_hydro_rao(args):
 
 def _cmd_params(args):
     from ..model import parameter_table
-    from ._setup import demo_model
+    from ..sim import case_model
 
-    table = parameter_table(demo_model(_array(args.array))[0])
+    table = parameter_table(case_model(_array(args.array), None, mooring=args.mooring)[0])
     text = "\n".join(f"{n:45s} {v['value']:12.6g} {v['unit']:14s} {v['description']}" for n, v in table.items())
     _emit(table, args.json, text)
-
-
-def _cmd_demo(args):
-    from ._setup import run_demo
-
-    out = run_demo(_array(args.array), duration=args.duration, progress=not args.json)
-    text = [f"{out['case']} on {out['array']} ({', '.join(out['force_elements'])}): {out['duration_s']} s simulated in "
-            f"{out['wall_s_including_compile']:.2f} s including compilation ({out['num_steps']} steps, "
-            f"radiation order {out['radiation_order']}); motions from the static position"]
-    for name, c in out["channels"].items():
-        text.append(f"  {name:18s} amplitude {c['amplitude']:.4g}  max {c['max']:.4g}  min {c['min']:.4g}")
-    _emit(out, args.json, "\n".join(text))
 
 
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="fpvjax", description="Differentiable simulator of moored floating-PV arrays.")
     p.add_argument("-v", "--verbose", action="store_true", help="log progress to stderr")
     sub = p.add_subparsers(dest="command", required=True)
-
-    demo = sub.add_parser("demo", help="the main job: hydro database + WR3 simulation of the default array")
-    demo.add_argument("--array", help="array definition TOML (default: the reference 3x2)")
-    demo.add_argument("--duration", type=float, default=30.0, help="simulated time [s] (default 30)")
-    demo.add_argument("--json", action="store_true")
-    demo.set_defaults(func=_cmd_demo)
 
     hydro = sub.add_parser("hydro", help="hydrodynamic database").add_subparsers(dest="hydro_command", required=True)
     build = hydro.add_parser("build", help="build (or load from cache) the database of an array")
@@ -120,6 +102,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     params = sub.add_parser("params", help="list the model's named parameters (names, units, defaults)")
     params.add_argument("--array")
+    params.add_argument("--mooring", choices=("quasi-static", "lumped", "auto"), default="quasi-static",
+                        help="list the leaves of this mooring model")
     params.add_argument("--json", action="store_true")
     params.set_defaults(func=_cmd_params)
     for module in _command_modules():
