@@ -1,0 +1,168 @@
+r"""The batched forward map of a sweep, sharded over the devices of a mesh.
+
+One member is :func:`fpvjax.sim.channels` of the model with the swept leaves set
+(:func:`fpvjax.model.set_parameters`, inside JAX, so the same function is
+differentiable).  A chunk is ``jax.vmap`` over members, its batch axis split across
+the devices of a one-axis :class:`jax.sharding.Mesh` (axis ``"batch"``): values and
+batched loads are placed with ``NamedSharding(mesh, P("batch"))``, the model is
+replicated, and XLA's SPMD partitioner splits the batched ``while`` loop of the
+solver.  The loop's stopping test then spans the whole chunk, so every device runs
+until the slowest member of the chunk ends (the price of one program; per-device
+loops with ``jax.shard_map`` would avoid it, but lineax's linear solves inside the
+static Newton solve compare shapes together with their shard_map sharding and
+refuse to trace there, JAX 0.10 / lineax 0.0.8).
+
+Memory of a chunk (per device): the executable's own accounting after compilation
+(``Compiled.memory_analysis()``: arguments + outputs + temporaries, the loop carry
+and the save buffers included) is the measured figure; before compiling, the chunk
+size is chosen from a per-member estimate: the output channels, the solver's saved
+states (diffrax saves the whole state at every output time, channels are computed
+from those afterwards), twice the output channels (computed, then copied out of the
+loop), ``STATE_COPIES`` working copies of the state (Tsit5's seven stages, y0, y1,
+the error estimate, controller and save carries, the static Newton solve), and the
+member's own load when loads are batched.  For the reference 3x2 array the estimate
+is 13-20 % above the measured figure (2 s and 6 s of WR10), so the first compiled
+chunk normally fits.
+
+Why the compiled figure is the measurement: on the CPU, XLA's buffers are invisible
+to ``tracemalloc`` (they come from XLA's C++ allocator) and ``ru_maxrss`` is a
+process-wide high-water mark dominated by compilation, so neither isolates a chunk;
+the buffer assignment of the executable is the exact peak the chunk holds on the
+device.  Where the device reports it (GPUs: ``memory_stats()["peak_bytes_in_use"]``)
+the sweep records that too.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jax.sharding import Mesh, NamedSharding, PartitionSpec as P
+
+from ..model import set_parameters
+from ..sim import SolverSettings, channels
+from ..sim._statics import static_solve
+
+#: Working copies of the solver state per member in the memory estimate (see the module docstring).
+STATE_COPIES = 128
+BATCH_AXIS = "batch"
+
+
+@dataclass(frozen=True)
+class ForwardConfig:
+    """Static description of one member's run (hashable: it keys the compilation cache).
+
+    Attributes:
+        names: model leaves set from the member's values, in column order.
+        duration: simulated time [s].
+        settings: solver settings; max_steps: step limit.
+        load_batched: each member has its own load (swept case fields).
+        rope_lengths: also return ``<rope>_length`` [m] at the motion times.
+        from_rest: start from the static equilibrium solved inside.
+    """
+
+    names: tuple
+    duration: float
+    settings: SolverSettings
+    max_steps: int
+    load_batched: bool
+    rope_lengths: bool = False
+    from_rest: bool = True
+
+
+def _ropes(model):
+    return next((e for e in model.forces if hasattr(e, "rope_names") and hasattr(e, "_geometry")), None)
+
+
+def member_channels(model, load, values, t_motion, t_tension, q0, v0, config: ForwardConfig):
+    """Channels of one member (dict name -> (nt,)) and its diffrax result code.
+
+    Adds ``wave_elevation`` at the motion times (as :func:`fpvjax.sim.simulate` does) and,
+    with ``config.rope_lengths``, the length of every rope from the float motions.
+    """
+    m = set_parameters(model, {n: values[j] for j, n in enumerate(config.names)}) if config.names else model
+    out, result = channels(m, load, t_motion, t_tension, duration=config.duration, settings=config.settings,
+                           max_steps=config.max_steps, q0=q0, v0=v0, from_rest=config.from_rest)
+    out = dict(out)
+    if load is not None:
+        out["wave_elevation"] = jax.vmap(load.elevation)(t_motion)
+    ropes = _ropes(m) if config.rope_lengths else None
+    if ropes is not None:
+        nb = m.n_bodies
+        q_static = static_solve(m)[0] if (config.from_rest and m.forces) else jnp.zeros((nb, 6))
+        from ..array import DOF_NAMES
+
+        rel = jnp.stack([jnp.stack([out[f"body{i + 1}_{d}"] for d in DOF_NAMES], axis=-1) for i in range(nb)], axis=1)
+        q = rel + q_static[None]
+        lengths = jax.vmap(lambda qi: ropes._geometry(qi, jnp.zeros_like(qi), m)[0])(q)
+        for k, name in enumerate(ropes.rope_names):
+            out[f"{name}_length"] = lengths[:, k]
+    return out, result
+
+
+@eqx.filter_jit
+def run_chunk(model, loads, values, t_motion, t_tension, q0, v0, config: ForwardConfig, mesh: Mesh):
+    """Channels of a chunk of members: vmap over the leading axis of ``values`` (and of ``loads``
+    when ``config.load_batched``), that axis split over ``mesh``; the chunk size must be a multiple
+    of the mesh size.  Returns (dict name -> (n, nt), result codes (n,))."""
+    batch = NamedSharding(mesh, P(BATCH_AXIS))
+    values = jax.lax.with_sharding_constraint(values, batch)
+    if config.load_batched:
+        loads = jax.lax.with_sharding_constraint(loads, batch)
+    one = lambda load, v: member_channels(model, load, v, t_motion, t_tension, q0, v0, config)  # noqa: E731
+    out = jax.vmap(one, in_axes=(0 if config.load_batched else None, 0))(loads, values)
+    return jax.lax.with_sharding_constraint(out, batch)
+
+
+def make_mesh(devices=None) -> Mesh:
+    """A one-axis mesh (``"batch"``) over ``devices`` (default: every device JAX sees)."""
+    devices = list(jax.devices() if devices is None else devices)
+    if not devices:
+        raise ValueError("devices is empty. Suggested solution: pass None (every device) or a list from jax.devices().")
+    return Mesh(np.array(devices), (BATCH_AXIS,))
+
+
+def place(mesh: Mesh, loads, values, config: ForwardConfig):
+    """Device placement of a chunk: values (and batched loads) split on the batch axis."""
+    batch = NamedSharding(mesh, P(BATCH_AXIS))
+    values = jax.device_put(jnp.asarray(values, dtype=float), batch)
+    if loads is not None and config.load_batched:
+        loads = jax.device_put(loads, batch)
+    return loads, values
+
+
+def _nbytes(tree) -> int:
+    return int(sum(np.prod(x.shape, dtype=np.int64) * np.dtype(x.dtype).itemsize
+                   for x in jax.tree_util.tree_leaves(tree) if hasattr(x, "shape")))
+
+
+def member_bytes_estimate(model, load, t_motion, t_tension, config: ForwardConfig) -> int:
+    """Bytes one member adds to a chunk (see the module docstring); from shapes only, nothing is run."""
+    values = jax.ShapeDtypeStruct((len(config.names),), jnp.float64)
+    out = eqx.filter_eval_shape(member_channels, model, load, values, jnp.asarray(t_motion), jnp.asarray(t_tension),
+                                None, None, config)
+    state = eqx.filter_eval_shape(model.initial_state)
+    state_bytes = _nbytes(state)
+    saved = state_bytes * (len(t_motion) + len(t_tension))
+    own_load = _nbytes(load) if (config.load_batched and load is not None) else 0
+    return 2 * _nbytes(out) + saved + STATE_COPIES * state_bytes + own_load
+
+
+def compile_chunk(model, loads, values, t_motion, t_tension, q0, v0, config: ForwardConfig, mesh: Mesh):
+    """Compile (or fetch from JAX's cache) the chunk function for these shapes.
+
+    Returns (callable, measured bytes per device: arguments + outputs + temporaries - aliased).
+    """
+    compiled = run_chunk.lower(model, loads, values, t_motion, t_tension, q0, v0, config, mesh).compile()
+    stats = compiled.compiled.memory_analysis()
+    if stats is None:
+        return compiled, None
+    used = stats.argument_size_in_bytes + stats.output_size_in_bytes + stats.temp_size_in_bytes - stats.alias_size_in_bytes
+    return compiled, int(used)
+
+
+def padded(n: int, multiple: int) -> int:
+    return -(-n // multiple) * multiple
