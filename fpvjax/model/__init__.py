@@ -17,3 +17,12 @@ from ._ropes import Ropes as Ropes, ropes_from_array as ropes_from_array, smooth
 from ._spring import DofSpring as DofSpring, dof_spring as dof_spring
 from ._mooring_qs import QuasiStaticMooring as QuasiStaticMooring, quasi_static_mooring as quasi_static_mooring
 from ._units import UnitError as UnitError, parse_quantity as parse_quantity, unit_factor as unit_factor
+from ._catenary import solve_catenary as solve_catenary
+from ._line import LumpedLine as LumpedLine, line_dynamics as line_dynamics, make_line as make_line, static_shape as static_shape
+from ._mooring_lm import (
+    LineState as LineState,
+    LumpedMassMooring as LumpedMassMooring,
+    line_from_definition as line_from_definition,
+    lumped_mass_mooring as lumped_mass_mooring,
+    mooring_from_array as mooring_from_array,
+)

@@ -69,8 +69,10 @@ class ForceElement(eqx.Module):
 
     name: str = eqx.field(static=True)
 
-    def initial_state(self, model) -> Any:
-        """The element's own state at rest (None when it has none)."""
+    def initial_state(self, model, q=None) -> Any:
+        """The element's own state at rest with the floats at coordinates ``q`` (nbody, 6)
+        (None: at their rest positions); None when the element has no state.  A lumped-mass
+        line returns its static shape for those fairlead positions."""
         return None
 
     @abc.abstractmethod

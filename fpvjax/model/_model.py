@@ -150,7 +150,7 @@ class Model(eqx.Module):
         v = jnp.zeros((nb, 6)) if v0 is None else jnp.asarray(v0, dtype=float).reshape(nb, 6)
         z = jnp.zeros((self.radiation.order,))
         # An empty tuple in the state trips diffrax's buffers: use None without elements.
-        elements = tuple(e.initial_state(self) for e in self.forces) if self.forces else None
+        elements = tuple(e.initial_state(self, q) for e in self.forces) if self.forces else None
         return State(q=q, v=v, z=z, elements=elements)
 
     def element_forces(self, t, q, v, states):

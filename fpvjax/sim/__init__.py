@@ -19,3 +19,4 @@ from ._pure import channels as channels, check_result as check_result, default_m
 from ._statics import static_solve as static_solve, static_state as static_state
 from ._modal import Mode as Mode, modal_analysis as modal_analysis, stiffness_matrix as stiffness_matrix
 from ._decay import free_decay as free_decay
+from ._line import LineSimulation as LineSimulation, SinusoidalMotion as SinusoidalMotion, line_solve as line_solve, simulate_line as simulate_line
