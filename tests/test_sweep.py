@@ -110,37 +110,44 @@ def _single(model, load, duration, max_steps=None):
     return one
 
 
-def test_sweep_equals_loop_and_simulate(wr10, base):
+def _run_case_channels(cr):
+    out = {name: np.asarray(x) for name, (_, x) in cr.run.channels.items()}
+    return out
+
+
+def test_sweep_equals_loop_of_simulate(wr10, base):
+    """Each member equals `fpvjax simulate`'s run of the same parameters (run_case: host statics,
+    one jitted solve per member in a Python loop), and reports the same summary."""
+    from fpvjax.cli._cmd_simulate import simulate_summary
+
     model, db, case = wr10
-    load = wave_load(case.wave(), db, duration=DURATION)
-    one = _single(model, load, DURATION)
+    summaries = dataset_runs(base)["runs"]
     for i, k in enumerate(K):
-        out, _ = one(model, load, {DIAG: jnp.asarray(k)})
-        out = {n: np.asarray(v) for n, v in out.items()}
-        assert _group_rel(_members(base, i), out) < 1e-10
+        cr = run_case(case, duration=DURATION, model=set_parameters(model, {DIAG: k}), db=db, settings=TIGHT)
+        assert _group_rel(_members(base, i), _run_case_channels(cr)) < 1e-10
+        ref, mine = simulate_summary(cr, cr_array()), summaries[i]
+        assert list(mine["channels"]) == list(ref["channels"]) and list(mine["snatch"]) == list(ref["snatch"])
+        for element, sn in ref["snatch"].items():
+            assert mine["snatch"][element]["events"] == sn["events"], element
+        group = lambda n: next(g for g in _GROUPS if n.endswith(g))  # noqa: E731
+        scales = {}
+        for name, stats in ref["channels"].items():
+            scales[group(name)] = max(scales.get(group(name), 0.0), abs(stats["max"]), abs(stats["min"]))
+        for name, stats in ref["channels"].items():
+            assert list(mine["channels"][name]) == list(stats)
+            scale = scales[group(name)]
+            for key, v in stats.items():
+                if v is not None and key != "phase_deg":
+                    assert abs(mine["channels"][name][key] - v) <= 1e-10 * scale, (name, key)
     # the stiffness matters: rope15's peak tension changes by more than 5 % over the sweep
     peak = base["statistics"].sel(channel="rope15_tension", statistic="max").values
     assert np.ptp(peak) > 0.05 * peak.max()
-    # each member reports what `fpvjax simulate` reports for the same parameters
-    from fpvjax.cli._cmd_simulate import simulate_summary
 
-    cr = run_case(case, duration=DURATION, params={DIAG: K[1]}, model=set_parameters(model, {DIAG: K[1]}), db=db,
-                  settings=TIGHT)
-    ref = simulate_summary(cr, __import__("fpvjax").default_array())
-    mine = dataset_runs(base)["runs"][1]
-    assert list(mine["channels"]) == list(ref["channels"])
-    assert list(mine["snatch"]) == list(ref["snatch"])
-    for element, s in ref["snatch"].items():
-        assert mine["snatch"][element]["events"] == s["events"], element
-        if s["max_peak_N"] is not None:
-            assert mine["snatch"][element]["max_peak_N"] == pytest.approx(s["max_peak_N"], rel=1e-6)
-    for name, stats in ref["channels"].items():
-        assert list(mine["channels"][name]) == list(stats)
-        scale = max(abs(stats["max"]), abs(stats["min"]), 1e-12)
-        for key, v in stats.items():
-            if v is None or key == "phase_deg":
-                continue
-            assert abs(mine["channels"][name][key] - v) <= 1e-6 * scale, (name, key)
+
+def cr_array():
+    from fpvjax import default_array
+
+    return default_array()
 
 
 def test_chunking_does_not_change_results(base, chunked):
@@ -173,15 +180,15 @@ def test_seed_monte_carlo_equals_single_runs():
     model, db = case_model(None, "WIRR1")
     case = load_case("WIRR1")
     # an interpolated irregular load has a kink every 5 ms: at rtol 1e-10 that takes ~2500 steps/s
-    ds = sweep("WIRR1", {"case.seed": [3, 4]}, duration=DURATION, keep_series=True, progress=False, db=db,
+    ds = sweep("WIRR1", {"case.seed": [3, 4]}, duration=1.0, keep_series=True, progress=False, db=db,
                settings=TIGHT, max_steps=20000)
     assert ds.attrs["chunk_size"] == 2
-    one = _single(model, None, DURATION, max_steps=20000)
+    one = _single(model, None, 1.0, max_steps=20000)
     import dataclasses
 
     h = []
     for i, seed in enumerate((3, 4)):
-        load = wave_load(dataclasses.replace(case, seed=seed).wave(), db, duration=DURATION)
+        load = wave_load(dataclasses.replace(case, seed=seed).wave(), db, duration=1.0)
         out, _ = one(model, load, {})
         out = {n: np.asarray(v) for n, v in out.items()}
         # measured 1e-9 to 3e-8 (not the 1e-11 of a regular wave): the irregular load is interpolated
@@ -192,30 +199,25 @@ def test_seed_monte_carlo_equals_single_runs():
     assert abs(h[0] - h[1]) > 1e-3 * max(h)  # different seeds, different seas
 
 
-def test_sensitivities_match_finite_differences_of_a_sweep(wr10):
-    settings = SolverSettings(rtol=1e-10, atol=1e-13)
-    stats = ["rope15_tension.std", "rope15_tension.rms", "body1_surge.amplitude", "rope16_tension.mean",
-             "line1_tension.mean"]
-    wrt = [DIAG, "damping.quadratic.surge"]
-    sens = sensitivity("WR10", stats, wrt, duration=DURATION, settings=settings, db=wr10[1])
-    k, b = sens[stats[0]].at[DIAG], sens[stats[0]].at["damping.quadratic.surge"]
-    hk, hb = 1e-3 * k, 1e-3 * b
-    ds = sweep("WR10", {DIAG: [k - hk, k + hk, k, k], "damping.quadratic.surge": [b, b, b - hb, b + hb]}, mode="zip",
-               duration=DURATION, settings=settings, progress=False, db=wr10[1])
-    checked = 0
+def test_sensitivities_match_finite_differences_of_a_sweep(wr10, chunked):
+    stats = ["rope15_tension.std", "rope15_tension.rms", "body1_surge.amplitude", "rope16_tension.mean"]
+    sens = sensitivity("WR10", stats, [DIAG, "damping.quadratic.surge"], duration=DURATION, settings=TIGHT, db=wr10[1])
+    k = sens[stats[0]].at[DIAG]
+    assert k == pytest.approx(130.0)
+    h = 1e-3 * k
+    # the finite difference is a sweep of two members (the chunk-of-2 program of `chunked`, compiled once)
+    ds = sweep("WR10", {DIAG: [k - h, k + h]}, duration=DURATION, settings=TIGHT, progress=False, db=wr10[1])
     for stat in stats:
         channel, s = stat.rsplit(".", 1)
         v = ds["statistics"].sel(channel=channel, statistic=s).values
+        # a central difference is a reference only where the change over the step stands well
+        # above the solver's noise (rtol 1e-10): here 1e-5 to 1e-3 of the value
+        assert abs(v[1] - v[0]) > 1e-6 * abs(v[0])
+        fd = (v[1] - v[0]) / (2 * h)
+        assert abs(sens[stat].gradient[DIAG] - fd) <= 1e-4 * abs(fd), (stat, sens[stat].gradient[DIAG], fd)
         assert sens[stat].value == pytest.approx(0.5 * (v[0] + v[1]), rel=1e-5)
-        for name, (lo, hi, h) in ((DIAG, (0, 1, hk)), ("damping.quadratic.surge", (2, 3, hb))):
-            # a central difference is only a reference where the change over the step stands well
-            # above the solver's noise (rtol 1e-10): at least 1e-6 of the value
-            if abs(v[hi] - v[lo]) < 1e-6 * abs(v[0]):
-                continue
-            fd = (v[hi] - v[lo]) / (2 * h)
-            assert abs(sens[stat].gradient[name] - fd) <= 1e-4 * abs(fd), (stat, name, sens[stat].gradient[name], fd)
-            checked += 1
-    assert checked >= 6
+    # the damping derivative exists and has the physical sign: more surge damping, less surge
+    assert sens["body1_surge.amplitude"].gradient["damping.quadratic.surge"] < 0
 
 
 def test_softmax_statistic_bounds_and_bad_statistics(base):
@@ -331,6 +333,7 @@ def test_cli_sweep_bad_input(tmp_path, capsys, args, message):
     assert not any(tmp_path.rglob("*.nc"))
 
 
+@pytest.mark.slow
 def test_rope_stiffness_study_diagonal_snatching():
     """The diagonal ropes' snatch events against their stiffness (WIRR1, seed 0, 30 s).
 

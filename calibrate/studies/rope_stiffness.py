@@ -100,6 +100,8 @@ def study_sweep(case: str, kind: str, values_n_per_m, *, duration=None, progress
     out["snatch_events_straight_total"] = events.sel(element=straight).sum("element").values.astype(int).tolist()
     out["snatching_stops_at_N_per_m"] = {
         r: _where(values_n_per_m, out["snatch_events"][r], stops=True) for r in diagonal + straight}
+    out["snatch_free_up_to_N_per_m"] = {
+        r: _where(values_n_per_m, out["snatch_events"][r], stops=False) for r in diagonal + straight}
     return ds, out
 
 
@@ -116,11 +118,12 @@ def summary_plot(results: dict, path: Path):
             if r is None:
                 continue
             x = r["values_N_per_mm"]
-            axes[0, j].plot(x, r[f"snatch_events_{kind}_total"], "o-", label=f"{case}: all {kind} ropes")
-            axes[0, j].plot(x, r["ropes"][kind]["snatch_events"], "s--", label=f"{case}: {r['ropes'][kind]['rope']}")
+            # the straight ropes never snatch (they carry the mooring pretension); show the diagonals in both panels
+            axes[0, j].plot(x, r["snatch_events_diagonal_total"], "o-", label=f"{case}: all diagonal ropes")
+            axes[0, j].plot(x, r["ropes"]["diagonal"]["snatch_events"], "s--", label=f"{case}: {r['ropes']['diagonal']['rope']}")
             axes[1, j].plot(x, r["ropes"][kind]["tension_max_N"], "o-", label=f"{case}: {r['ropes'][kind]['rope']} max")
             axes[1, j].plot(x, r["ropes"][kind]["tension_std_N"], "s--", label=f"{case}: std")
-        axes[0, j].set_ylabel("snatch events (whole run)")
+        axes[0, j].set_ylabel("diagonal-rope snatch events (whole run)")
         axes[1, j].set_ylabel("tension [N]")
         for ax in axes[:, j]:
             ax.set_xlabel(f"{kind} rope stiffness [N/mm]")
