@@ -120,3 +120,21 @@ def test_modal_cli_json(capsys, tmp_path):
     assert set(st["ropes"]) == {f"rope{i}" for i in range(1, 19)} and set(st["lines"]) == {f"line{i}" for i in range(1, 5)}
     assert st["lines"]["line1"] == pytest.approx(0.245, rel=5e-3)
     assert main(["modal", "--n", "0"]) == 2
+
+
+@pytest.mark.slow
+def test_lumped_mass_lines_statics_and_modes(array, db):
+    """With lumped-mass lines the statics still give the 0.245 N preload at the springs, the collective modes stay
+    within 3 % of the quasi-static lines' (the lines' own mass adds a little inertia), and line modes are named."""
+    model = case_model(array, None, db=db, mooring="lumped")[0]
+    q, _ = static_solve(model)
+    q_qs = static_equilibrium(case_model(array, None, db=db)[0])
+    np.testing.assert_allclose(np.asarray(q)[:, :3], np.asarray(q_qs)[:, :3], atol=2e-6)
+    modes = modal_analysis(model, n=20)
+    qs = modal_analysis(case_model(array, None, db=db)[0], n=3)
+    for name in ("surge", "sway", "yaw"):
+        a = next(m for m in modes if m.description == f"collective {name} of the array")
+        b = next(m for m in qs if m.description == f"collective {name} of the array")
+        assert a.period_s == pytest.approx(b.period_s, rel=0.03) and a.period_s >= b.period_s * 0.999
+    assert any(m.description.startswith("line") and m.description.split()[1] in ("vertical", "horizontal", "axial")
+               for m in modes)

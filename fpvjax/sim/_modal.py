@@ -17,14 +17,16 @@ chosen by ``added_mass``:
   says so (``added_mass_clamped``).
 
 Models whose force elements carry their own state (lumped-mass lines) are linearised
-as first-order systems in (q, v, element states) with the element damping kept; each
-mode then also reports its damping ratio.
+in all configuration coordinates (float q, line node positions, pulley pay-out) with
+every velocity zero and A_inf; line-dominated modes are named after their line and
+direction ("line2 vertical").
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -189,41 +191,87 @@ def modal_analysis(model, *, db=None, added_mass: str = "infinite", n: int | Non
     return _order(modes)[: n or None]
 
 
+def _split(state):
+    """(positions, velocities) field names of an element state with second-order structure."""
+    pairs = [("position", "velocity"), ("length", "length_rate")]
+    return [(x, u) for x, u in pairs if hasattr(state, x) and hasattr(state, u)]
+
+
 def _first_order_modes(model, n):
-    """Eigenvalues of the linearised first-order system (q, v, element states) with A_inf and no radiation memory."""
+    """Undamped modes of the system with element states (lumped-mass lines): the Jacobian of the accelerations
+    with respect to all configuration coordinates (float q, line node positions, pulley pay-out) at the static
+    state with every velocity zero, A_inf added mass and no radiation memory; eig(A) = -omega^2.  Damping
+    terms act on velocities only, so they drop out exactly."""
     from jax.flatten_util import ravel_pytree
 
     q_static, elements, _ = static_state(model)
     nd = model.n_dofs
-    flat_el, unravel = ravel_pytree(elements)
+    splits = [_split(s) if s is not None else [] for s in elements]
+    if any(s is not None and not sp for s, sp in zip(elements, splits)):
+        raise ValueError("an element state without position/velocity fields: its modes cannot be formed.")
+    config = [{x: getattr(s, x) for x, _ in sp} for s, sp in zip(elements, splits)]
+    flat_cfg, unravel = ravel_pytree(config)
     minv = jnp.linalg.inv(model.total_mass_matrix())
 
-    def f(x):
-        qf, vf, s = x[:nd], x[nd:2 * nd], unravel(x[2 * nd:])
-        q, v = qf.reshape(-1, 6), vf.reshape(-1, 6)
-        fe, ds = model.element_forces(0.0, q, v, s)
-        force = -model.hydrostatic_stiffness @ qf - (model.damping_linear * v).reshape(-1) + fe.reshape(-1)
-        return jnp.concatenate([vf, minv @ force, ravel_pytree(ds)[0]])
+    def states(cfg):
+        out = []
+        for s, sp, c in zip(elements, splits, cfg):
+            if s is None:
+                out.append(None)
+                continue
+            for x, u in sp:
+                s = eqx.tree_at(lambda st, x=x: getattr(st, x), s, c[x])
+                s = eqx.tree_at(lambda st, u=u: getattr(st, u), s, jnp.zeros_like(getattr(s, u)))
+            out.append(s)
+        return tuple(out)
 
-    x0 = jnp.concatenate([q_static.reshape(-1), jnp.zeros(nd), flat_el])
-    jac = np.asarray(jax.jacfwd(f)(x0))
+    def acc(x):
+        qf, cfg = x[:nd], unravel(x[nd:])
+        q = qf.reshape(-1, 6)
+        fe, ds = model.element_forces(0.0, q, jnp.zeros_like(q), states(cfg))
+        a_floats = minv @ (-model.hydrostatic_stiffness @ qf + fe.reshape(-1))
+        a_el = [{x_: getattr(d, u_) for x_, u_ in sp} for d, sp in zip(ds, splits)]
+        return jnp.concatenate([a_floats, ravel_pytree(a_el)[0]])
+
+    x0 = jnp.concatenate([q_static.reshape(-1), flat_cfg])
+    jac = np.asarray(jax.jacfwd(acc)(x0))
     lam, vecs = np.linalg.eig(jac)
     mass = np.asarray(model.total_mass_matrix())
     patterns = _rigid_patterns(model)
     modes = []
-    for i in np.flatnonzero(lam.imag > 1e-9):
-        vec = vecs[:, i]
-        vec = vec * np.exp(-1j * np.angle(vec[np.argmax(np.abs(vec))]))
-        phi = vec[:nd].real
-        body_part = float(np.sum(np.abs(vec[:2 * nd]) ** 2) / np.sum(np.abs(vec) ** 2))
-        wn = float(abs(lam[i]))
-        if np.linalg.norm(phi) > 0:
-            shape = (phi / np.sqrt(max(phi @ mass @ phi, 1e-300))).reshape(model.n_bodies, 6)
-            description, participation = _describe(shape, mass, patterns, model.body_names)
-        else:
-            shape, description, participation = np.zeros((model.n_bodies, 6)), "", {}
-        if body_part < 0.5:
-            description = "line mode" + (f" (floats: {description})" if description else "")
+    for i in np.flatnonzero((lam.real < 0) & (np.abs(lam.imag) <= 1e-6 * np.abs(lam.real))):
+        vec = vecs[:, i].real
+        wn = float(np.sqrt(-lam[i].real))
+        phi = vec[:nd]
+        float_disp = float(np.abs(phi).max())
+        cfg = unravel(vec[nd:])
+        shape = (phi / np.sqrt(max(phi @ mass @ phi, 1e-300))).reshape(model.n_bodies, 6)
+        description, participation = _describe(shape, mass, patterns, model.body_names)
+        line, line_disp = _line_mode(model, cfg)
+        if line is not None and line_disp > 3.0 * float_disp:
+            description = line
         modes.append(Mode(0, wn, 2 * np.pi / wn, wn / (2 * np.pi), description, shape, participation,
-                          damping_ratio=float(-lam[i].real / wn), element_share=1.0 - body_part))
+                          element_share=float(line_disp / (line_disp + float_disp))))
     return modes
+
+
+def _line_mode(model, cfg):
+    """("line j vertical|horizontal|axial", largest node displacement) of a configuration vector, or (None, 0)."""
+    best, best_disp = None, 0.0
+    for e, c in zip(model.forces, cfg):
+        if "position" not in c or not hasattr(e, "line_names"):
+            continue
+        pos = np.asarray(c["position"])  # (nl, nodes, 3)
+        for j, name in enumerate(e.line_names):
+            disp = np.linalg.norm(pos[j], axis=-1)
+            if disp.max() > best_disp:
+                k = int(np.argmax(disp))
+                d = pos[j, k]
+                axis = np.asarray(e.pulley[j]) - np.asarray(model.body_position[e.body[j]])
+                axis = axis / np.linalg.norm(axis)
+                axial = abs(d @ axis)
+                vertical = abs(d[2])
+                horizontal = np.linalg.norm(d - (d @ axis) * axis - d[2] * np.array([0, 0, 1.0]))
+                kind = max((("axial", axial), ("vertical", vertical), ("horizontal", horizontal)), key=lambda p: p[1])[0]
+                best, best_disp = f"{name} {kind}", float(disp.max())
+    return best, best_disp

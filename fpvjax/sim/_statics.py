@@ -1,13 +1,12 @@
 r"""Static equilibrium of the whole moored system.
 
-Solves, for the float coordinates :math:`q` and the states :math:`s_e` of the force
-elements that have one (node positions of lumped-mass lines, ...), at rest
-(:math:`\dot q = 0`),
+Solves, for the float coordinates :math:`q` at rest (:math:`\dot q = 0`),
 
-.. math:: -C q + \sum_e F_e(q, 0, s_e) = 0, \qquad \dot s_e(q, 0, s_e) = 0,
+.. math:: -C q + \sum_e F_e(q, 0, s_e(q)) = 0,
 
-with a Newton root find (optimistix).  For a lumped-mass line the second set says
-that every node's velocity is zero and its net force vanishes.  The solution is
+with a Newton root find (optimistix), where :math:`s_e(q)` is the static state of an
+element that has one (a lumped-mass line's static shape between its fairlead at
+:math:`q` and its pulley: every node at rest with zero net force).  The solution is
 differentiable with respect to every model leaf by the implicit function theorem
 (optimistix's ``ImplicitAdjoint``), not by unrolling the iterations.
 """
@@ -34,25 +33,18 @@ def _has_element_state(model: Model) -> bool:
     return any(s is not None for s in (model.initial_state().elements or ()))
 
 
-def _full_residual(y, model: Model):
-    q_flat, elements = y
-    q = q_flat.reshape(model.n_bodies, 6)
-    f_elem, d_elem = model.element_forces(0.0, q, jnp.zeros_like(q), elements)
-    return -model.hydrostatic_stiffness @ q_flat + f_elem.reshape(-1), d_elem
-
-
 @eqx.filter_jit
 def static_state(model: Model, *, rtol: float = 1e-10, atol: float = 1e-12, max_steps: int = 100):
-    """Pure Newton solve of the whole system: (q (nbody, 6), element states at rest, optimistix result)."""
+    """Pure Newton solve of the whole system: (q (nbody, 6), element states at rest, optimistix result).
+
+    Elements with a state give their static state for given float coordinates (``initial_state(model, q)``:
+    a lumped-mass line's static shape, itself a differentiable Newton solve), so the outer unknowns are the
+    float coordinates only.
+    """
     solver = optx.Newton(rtol=rtol, atol=atol)
-    if not _has_element_state(model):
-        sol = optx.root_find(static_residual, solver, jnp.zeros(model.n_dofs), args=model, max_steps=max_steps, throw=False)
-        q = sol.value.reshape(model.n_bodies, 6)
-        return q, model.initial_state(q).elements, sol.result
-    y0 = (jnp.zeros(model.n_dofs), model.initial_state().elements)
-    sol = optx.root_find(_full_residual, solver, y0, args=model, max_steps=max_steps, throw=False)
-    q_flat, elements = sol.value
-    return q_flat.reshape(model.n_bodies, 6), elements, sol.result
+    sol = optx.root_find(static_residual, solver, jnp.zeros(model.n_dofs), args=model, max_steps=max_steps, throw=False)
+    q = sol.value.reshape(model.n_bodies, 6)
+    return q, model.initial_state(q).elements, sol.result
 
 
 def static_solve(model: Model, *, rtol: float = 1e-10, atol: float = 1e-12, max_steps: int = 100):
