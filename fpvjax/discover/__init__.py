@@ -15,3 +15,4 @@ from ._library import (
 from ._library import synthetic_run as synthetic_run
 from ._problem import DiscoveryProblem as DiscoveryProblem, informative_channels as informative_channels
 from ._workflow import DiscoveryResult as DiscoveryResult, Score as Score, Step as Step, discover as discover
+from ._report import write_report as write_report

@@ -1,0 +1,62 @@
+"""``fpvjax discover``: find what the model is missing in measured runs, name it, add it, show the gap shrink."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from ._common import CliError, array_from, emit
+
+
+def register(sub):
+    p = sub.add_parser("discover", help="discrepancy workflow: fit, locate the residual, name and add missing effects")
+    p.add_argument("--measured", nargs="+", required=True, metavar="RUN", help="training runs (.nc or .csv)")
+    p.add_argument("--holdout", nargs="+", default=[], metavar="RUN", help="held-out runs the effects are judged on")
+    p.add_argument("--candidates", help="comma-separated library effects (default: all; `fpvjax effects` lists them)")
+    p.add_argument("--fit", action="append", metavar="NAME",
+                   help="base parameter fitted at every step (repeatable; default damping.quadratic.surge; 'none': only "
+                        "the time offsets)")
+    p.add_argument("--array", help="array definition TOML the runs were measured on (default: the reference 3x2)")
+    p.add_argument("--min-gain", type=float, default=0.05, help="relative held-out error reduction an effect must bring "
+                                                                "(default 0.05)")
+    p.add_argument("--max-steps", type=int, default=3, help="most effects to add (default 3)")
+    p.add_argument("--t-start", type=float, help="start of the fitted window [s] (default: one wave period)")
+    p.add_argument("--learned", action="store_true", help="if no library effect fits a non-white residual, train the "
+                                                          "learned correction and regress it onto the library")
+    p.add_argument("--report", metavar="DIR", help="write summary.md, result.json and plots into DIR")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=run)
+
+
+def run(args):
+    from ..discover import EFFECTS, discover, write_report
+
+    for path in list(args.measured) + list(args.holdout):
+        if not Path(path).exists():
+            raise CliError(f"run file {path!r} does not exist.")
+    candidates = None
+    if args.candidates:
+        candidates = [c.strip() for c in args.candidates.split(",") if c.strip()]
+        unknown = [c for c in candidates if c not in EFFECTS]
+        if unknown:
+            raise CliError(f"--candidates: unknown effect(s) {unknown}; known: {', '.join(EFFECTS)}.")
+    fit = ["damping.quadratic.surge"] if not args.fit else ([] if args.fit == ["none"] else list(args.fit))
+    if not 0 <= args.min_gain < 1:
+        raise CliError(f"--min-gain must be a fraction in [0, 1), got {args.min_gain}.")
+    if args.max_steps < 1:
+        raise CliError(f"--max-steps must be at least 1, got {args.max_steps}.")
+    if args.report and not args.holdout:
+        raise CliError("--report needs held-out runs to show the gap on: add --holdout RUN.nc.")
+    result = discover(list(args.measured), list(args.holdout), candidates=candidates, fit_parameters=fit,
+                      min_gain=args.min_gain, max_steps=args.max_steps, learned=args.learned, array=array_from(args.array),
+                      t_start=args.t_start, progress=not args.json)
+    out = result.to_dict()
+    if args.report:
+        out["report"] = [str(p) for p in write_report(result, args.report)]
+    text = [f"base: held-out error {out['base']['heldout_error']:.4g}; {out['base']['signature']}"]
+    for s in out["steps"]:
+        params = ", ".join(f"{n} = {v['value']:.4g} ± {v['std_error']:.2g} {v['unit']}" for n, v in s["parameters"].items())
+        text.append(f"+ {s['effect']}: {params}; held-out {s['heldout_error_before']:.4g} -> {s['heldout_error_after']:.4g}")
+    f = out["final"]
+    text.append(f"final: {', '.join(f['effects']) or 'no effect earned its parameters'}; held-out error "
+                f"{f['heldout_error']:.4g}; residuals {'white' if f['residual_white'] else 'not white'}")
+    emit(out, args.json, "\n".join(text))

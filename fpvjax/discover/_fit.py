@@ -1,0 +1,213 @@
+r"""Fits of a subset of the discovery vector, held-out errors, information criteria.
+
+A fit frees some entries of the vector ``x`` of a :class:`~._problem.DiscoveryProblem`
+(base parameters, the chosen effects' parameters, the training runs' time offsets)
+and runs calibration's Levenberg-Marquardt
+(:func:`fpvjax.calibrate._optimise.levenberg_marquardt`) on them; standard errors
+come from calibration's Gauss-Newton sandwich (:func:`fpvjax.calibrate._uncertainty.covariance`,
+one noise variance per run and channel).  Every Jacobian is the full one (all
+candidates' columns), so the last one of a fit is the screening matrix of the next step.
+
+Held-out error: each held-out run keeps the model's parameters but gets its own time
+offset (a nuisance of the recording, fitted by Gauss-Newton on the interpolation alone,
+no extra simulation); the error is :math:`\sqrt{\sum r^2}` over the held-out rows, the
+normalised RMS error averaged over held-out channels.
+
+Information criterion (Gaussian, one variance per channel and run, profiled out):
+:math:`\mathrm{BIC} = \sum_b N_b \ln(\mathrm{RSS}_b / N_b) + k \ln N`, with the
+:math:`k` freed model parameters (offsets are counted too, but are the same in every
+comparison).  It assumes white residuals; because a missing effect leaves correlated
+residuals, acceptance also asks for a held-out gain (:mod:`._workflow`).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ..calibrate._optimise import levenberg_marquardt
+from ..calibrate._transforms import TIME_OFFSET_SCALE
+from ..calibrate._uncertainty import covariance
+from ..sim import SimulationError
+from ._forward import residual
+
+
+class _Subset:
+    """Calibration's optimiser interface over the freed entries ``active`` of the discovery vector."""
+
+    def __init__(self, problem, active, x_full, runs):
+        self.p = problem
+        self.active = list(active)
+        self.x_full = np.array(x_full, dtype=float)
+        self.runs = list(runs)
+        self.last = None
+
+    def full(self, xs):
+        x = self.x_full.copy()
+        x[self.active] = xs
+        return x
+
+    def _columns(self, k):
+        """Column of run k's Jacobian (P + 1 wide) feeding each full-vector entry (-1: none)."""
+        p = self.p
+        return [i if i < p.n_params else (p.n_params if i == p.offset_index(k) else -1) for i in range(p.n_params + len(p.preps))]
+
+    def jacobian(self, xs):
+        x = self.full(xs)
+        rows, jacs, ok = [], [], True
+        for k in self.runs:
+            r, jk, _, okk = self.p.jacobian(x, k)
+            ok = ok and okk
+            cols = self._columns(k)
+            full = np.zeros((r.size, len(cols)))
+            for i, c in enumerate(cols):
+                if c >= 0:
+                    full[:, i] = jk[:, c]
+            rows.append(r)
+            jacs.append(full)
+        r, jac = np.concatenate(rows), np.concatenate(jacs)
+        self.last = (x, r, jac)
+        return r, jac[:, self.active], {}, ok
+
+    def forward(self, xs):
+        x = self.full(xs)
+        out = [self.p.forward(x, k) for k in self.runs]
+        return np.concatenate([o[0] for o in out]), {}, all(o[2] for o in out)
+
+    def values(self, xs):
+        x = self.full(xs)
+        return self.p.values(x, [self.p.names[i] for i in self.active if i < self.p.n_params])
+
+
+@dataclass
+class Fit:
+    """A finished fit (training runs).
+
+    Attributes:
+        x: full discovery vector at the optimum; active: freed entries.
+        residuals, jacobian: training residuals and full Jacobian (all entries of x) at x.
+        block_id: residual block (run, channel) per row.
+        loss: sum of squared residuals; bic: information criterion; n_model_params: freed model parameters.
+        values, std_errors: {name: SI} of the freed model parameters; offsets: {run: s}.
+        warnings: identifiability warnings; iterations.
+    """
+
+    x: np.ndarray
+    active: list
+    residuals: np.ndarray
+    jacobian: np.ndarray
+    block_id: np.ndarray
+    loss: float
+    bic: float
+    n_model_params: int
+    values: dict = field(default_factory=dict)
+    std_errors: dict = field(default_factory=dict)
+    offsets: dict = field(default_factory=dict)
+    warnings: list = field(default_factory=list)
+    iterations: int = 0
+
+    @property
+    def error(self) -> float:
+        return math.sqrt(self.loss)
+
+
+def information(residuals, block_id, k: int) -> float:
+    """BIC of residuals with one variance per block (module doc)."""
+    good = block_id >= 0
+    r, b = residuals[good], block_id[good]
+    _, inv = np.unique(b, return_inverse=True)
+    rss = np.bincount(inv, weights=r * r)
+    n = np.bincount(inv)
+    return float(np.sum(n * np.log(np.maximum(rss / n, 1e-300))) + k * math.log(r.size))
+
+
+def fit(problem, active, x_start, *, max_iterations: int = 8, ftol: float = 1e-4, progress: bool = False,
+        runs=None) -> Fit:
+    """Levenberg-Marquardt over the entries ``active`` of the discovery vector, from ``x_start``, on ``runs``
+    (default the training runs)."""
+    runs = problem.train_runs if runs is None else list(runs)
+    x_start = np.array(x_start, dtype=float)
+    for k in runs:
+        if problem.offset_index(k) in active:
+            _, sim, ok = problem.forward(x_start, k)
+            if ok:
+                i = problem.offset_index(k)
+                tau, _ = _offset_gauss_newton(sim, jnp.asarray(x_start[i] * TIME_OFFSET_SCALE), problem.kernels[k])
+                x_start[i] = float(tau) / TIME_OFFSET_SCALE
+    sub = _Subset(problem, active, x_start, runs)
+    out = levenberg_marquardt(sub, x_start[sub.active], max_iterations=max_iterations, ftol=ftol,
+                              xtol=1e-5, progress=progress)
+    x = sub.full(out.x)
+    if sub.last is None or not np.array_equal(sub.last[0], x):
+        sub.jacobian(out.x)
+    _, r, jac = sub.last
+    return finish(problem, x, sub.active, r, jac, iterations=out.iterations, runs=runs)
+
+
+def finish(problem, x, active, r, jac, iterations: int = 0, runs=None) -> Fit:
+    """A :class:`Fit` (standard errors, BIC) at ``x`` from its residuals and full Jacobian on ``runs``."""
+    runs = problem.train_runs if runs is None else list(runs)
+    blocks = np.concatenate([problem.block_id[k] for k in runs])
+    names = [problem.names[i] if i < problem.n_params else f"time_offset[{problem.labels[i - problem.n_params]}]"
+             for i in active]
+    cov, _, warnings, _ = covariance(jac[:, active], r, blocks, names)
+    se = np.sqrt(np.abs(np.diag(cov)))
+    model_idx = [i for i in active if i < problem.n_params]
+    values = problem.values(x, [problem.names[i] for i in model_idx])
+    errors = {problem.names[i]: float(se[active.index(i)] * abs(problem.derivative(x, i))) for i in model_idx}
+    offsets = {problem.labels[k]: float(x[problem.offset_index(k)] * TIME_OFFSET_SCALE) for k in runs}
+    loss = float(r @ r)
+    return Fit(x=np.asarray(x), active=list(active), residuals=r, jacobian=jac, block_id=blocks, loss=loss,
+               bic=information(r, blocks, len(model_idx)), n_model_params=len(model_idx), values=values, std_errors=errors,
+               offsets=offsets, warnings=warnings, iterations=iterations)
+
+
+#: Time offsets searched on a grid of +-OFFSET_SPAN [s] around the current one before any fit: sharp rope
+#: tension transients (snatch ringing at the ropes' ~15 Hz) make the loss in the offset multimodal, and a
+#: model missing an effect can pull a gradient fit of the offset into a neighbouring basin.
+OFFSET_SPAN = 0.05
+
+
+@eqx.filter_jit
+def _offset_gauss_newton(sim, tau, kernel, steps: int = 4):
+    grid = tau + jnp.linspace(-OFFSET_SPAN, OFFSET_SPAN, 201)
+    losses = jax.vmap(lambda t: jnp.sum(residual(sim, t, kernel) ** 2))(grid)
+    tau = grid[jnp.argmin(losses)]
+    for _ in range(steps):
+        r, jt = jax.jvp(lambda t: residual(sim, t, kernel), (tau,), (jnp.ones_like(tau),))
+        tau = tau - jnp.clip(jnp.vdot(jt, r) / jnp.maximum(jnp.vdot(jt, jt), 1e-300), -0.02, 0.02)
+    return tau, residual(sim, tau, kernel)
+
+
+@dataclass
+class Heldout:
+    """Held-out evaluation at one model: error, per-run residuals, offsets, simulations."""
+
+    error: float
+    residuals: dict
+    offsets: dict
+    sims: dict
+    x: np.ndarray
+
+
+def heldout(problem, x, runs=None) -> Heldout:
+    """Held-out error of the model at ``x``, each run with its own fitted offset (module doc)."""
+    runs = problem.holdout_runs if runs is None else runs
+    x = np.array(x, dtype=float)
+    total, res, offsets, sims = 0.0, {}, {}, {}
+    for k in runs:
+        _, sim, ok = problem.forward(x, k)
+        if not ok:
+            raise SimulationError(f"the held-out run {problem.labels[k]!r} cannot be simulated with the fitted model. "
+                                  "Suggested solution: check the fitted values for unphysical numbers.")
+        tau, r = _offset_gauss_newton(sim, jnp.asarray(x[problem.offset_index(k)] * TIME_OFFSET_SCALE), problem.kernels[k])
+        x[problem.offset_index(k)] = float(tau) / TIME_OFFSET_SCALE
+        r = np.asarray(r)
+        total += float(r @ r)
+        res[k], offsets[problem.labels[k]], sims[k] = r, float(tau), sim
+    return Heldout(error=math.sqrt(total) if runs else math.nan, residuals=res, offsets=offsets, sims=sims, x=x)

@@ -1,0 +1,267 @@
+r"""The discrepancy workflow: compare, locate, name, add and show, by greedy forward selection.
+
+1. **Compare**: fit the base parameters (and each training run's time offset) to the
+   training runs; evaluate on the held-out runs.
+2. **Locate**: the residual's signature (:mod:`._locate`): offsets, bands around the wave
+   frequency and its harmonics, slack spikes, scaling with wave height and period,
+   whiteness.
+3. **Name**: every remaining candidate is fitted *jointly* with the base parameters in one
+   Gauss-Newton step from the current optimum, using the full Jacobian the last fit
+   left (each candidate is neutral there, so its column is the data's sensitivity to
+   it); the step predicts its training BIC and its held-out error (the held-out
+   Jacobian at the current model, held-out offsets re-fitted).  Candidates are ranked by
+   predicted held-out error (cross-validated loss).
+4. **Add**: the best candidate is fitted fully (Levenberg-Marquardt with the base
+   parameters, the effects chosen so far and the offsets) and judged by its *actual*
+   held-out error.  It is kept when it earns its parameters: the held-out error falls by
+   at least ``min_gain`` (relative) **and** the training BIC falls.  Then repeat from 3,
+   until no candidate earns its parameters, the residuals are white, or ``max_steps``.
+
+The held-out gain guards against the BIC's optimism when residuals are correlated
+(a missing effect leaves structure, so the white-noise likelihood overstates the
+evidence for anything that soaks up part of it).
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ._fit import fit, heldout, information
+from ._locate import describe, signature
+from ._problem import DiscoveryProblem
+
+LOG = logging.getLogger("fpvjax.discover")
+
+
+@dataclass
+class Score:
+    """A candidate's linearised score at one step."""
+
+    effect: str
+    parameters: dict
+    delta_bic: float
+    heldout_error: float
+    training_error: float
+
+    def to_dict(self) -> dict:
+        return {"effect": self.effect, "score": self.heldout_error, "delta_bic": self.delta_bic,
+                "training_error": self.training_error, "parameters": self.parameters}
+
+
+@dataclass
+class Step:
+    """One accepted (or the last rejected) addition."""
+
+    effect: str
+    parameters: dict
+    score: float
+    heldout_error_before: float
+    heldout_error_after: float
+    delta_bic: float
+    accepted: bool
+    explained: str
+    ranking: list
+    signature_after: dict = field(default_factory=dict)
+
+    def to_dict(self) -> dict:
+        return {"effect": self.effect, "parameters": self.parameters, "score": self.score,
+                "heldout_error_before": self.heldout_error_before, "heldout_error_after": self.heldout_error_after,
+                "delta_bic": self.delta_bic, "accepted": self.accepted, "explained": self.explained,
+                "ranking": [s.to_dict() for s in self.ranking]}
+
+
+@dataclass
+class DiscoveryResult:
+    """What the workflow found (see :func:`discover`)."""
+
+    steps: list
+    rejected: Step | None
+    base: dict
+    final: dict
+    ranking: list
+    signature_before: dict
+    signature_after: dict
+    problem: DiscoveryProblem = field(repr=False)
+    fits: list = field(default_factory=list, repr=False)
+    heldouts: list = field(default_factory=list, repr=False)
+    learned: dict | None = None
+
+    @property
+    def effects(self) -> list[str]:
+        return [s.effect for s in self.steps]
+
+    def to_dict(self) -> dict:
+        out = {"steps": [s.to_dict() for s in self.steps], "final": self.final,
+               "ranking": [s.to_dict() for s in self.ranking], "base": self.base,
+               "rejected": self.rejected.to_dict() if self.rejected else None,
+               "signature_before": _jsonable(self.signature_before), "signature_after": _jsonable(self.signature_after),
+               "simulations": {"jacobians": self.problem.n_jacobian, "tangents_per_jacobian": self.problem.n_params}}
+        if self.learned is not None:
+            out["learned"] = self.learned
+        return out
+
+
+def _jsonable(sig: dict) -> dict:
+    w = sig.get("whiteness", {})
+    return {**{k: v for k, v in sig.items() if k != "whiteness"},
+            "whiteness": {k: v for k, v in w.items() if k != "channels"}}
+
+
+def _param_table(problem, f, names) -> dict:
+    units = {p.name: p.unit for p in problem.params}
+    return {n: {"value": f.values[n], "std_error": f.std_errors.get(n), "unit": units[n]} for n in names}
+
+
+def screen(problem, current, held, remaining) -> list[Score]:
+    """Linearised joint fit of each remaining candidate with the current free parameters (module doc)."""
+    r, jac, blocks = current.residuals, current.jacobian, current.block_id
+    hold = [(k, *problem.jacobian(held.x, k)[:2]) for k in problem.holdout_runs] if held is not None else []
+    scores = []
+    for name in remaining:
+        extra = list(problem.candidate_index[name])
+        cols = current.active + extra
+        delta = np.linalg.lstsq(jac[:, cols], -r, rcond=None)[0]
+        rn = r + jac[:, cols] @ delta
+        k_model = current.n_model_params + len(extra)
+        d_bic = information(rn, blocks, k_model) - current.bic
+        step = np.zeros(problem.n_params)
+        for c, d in zip(cols, delta):
+            if c < problem.n_params:
+                step[c] = d
+        total = 0.0
+        for _, rh, jh in hold:
+            pred = rh + jh[:, : problem.n_params] @ step
+            jt = jh[:, problem.n_params]
+            tau = -float(jt @ pred) / max(float(jt @ jt), 1e-300)
+            pred = pred + jt * tau
+            total += float(pred @ pred)
+        x = current.x.copy()
+        x[: problem.n_params] += step
+        params = problem.values(x, [problem.names[i] for i in extra])
+        scores.append(Score(name, params, d_bic, math.sqrt(total) if hold else math.nan, math.sqrt(float(rn @ rn))))
+    key = (lambda s: s.heldout_error) if hold else (lambda s: s.delta_bic)
+    return sorted(scores, key=key)
+
+
+def _explained(before: dict, after: dict) -> str:
+    """Which part of the residual an addition removed: the family and band whose energy fell most."""
+    best, text = 0.0, "no residual signature changed"
+    for fam, b in before.get("per_family", {}).items():
+        a = after.get("per_family", {}).get(fam)
+        if not a:
+            continue
+        e0, e1 = b["rms_normalised"] ** 2, a["rms_normalised"] ** 2
+        drop = e0 - e1
+        if drop > best:
+            best = drop
+            bands = {k: b["bands"].get(k, 0) * e0 - a["bands"].get(k, 0) * e1 for k in b["bands"]}
+            band = max(bands, key=bands.get) if bands else "?"
+            share = bands.get(band, 0.0) / drop if drop > 0 else 0.0
+            text = (f"{fam} residual down from {b['rms_normalised']:.3g} to {a['rms_normalised']:.3g} (normalised RMS), "
+                    f"{100 * share:.0f} % of the removed energy in the {band} band")
+            if b.get("slack_spike_ratio") and a.get("slack_spike_ratio") is not None:
+                text += f"; near-slack spike ratio {b['slack_spike_ratio']:.2f} -> {a['slack_spike_ratio']:.2f}"
+    return text
+
+
+def _signature_of(problem, f, held) -> dict:
+    res, row = {}, 0
+    for k in problem.train_runs:
+        n = problem.block_id[k].size
+        res[k] = f.residuals[row: row + n]
+        row += n
+    if held is not None:
+        res.update(held.residuals)
+    return signature(problem, res)
+
+
+def discover(train, holdout=(), *, candidates=None, fit_parameters=("damping.quadratic.surge",), min_gain: float = 0.05,
+             max_steps: int = 3, base_iterations: int = 8, refine_iterations: int = 6, problem: DiscoveryProblem | None = None,
+             learned: bool = False, progress: bool = False, **problem_kwargs) -> DiscoveryResult:
+    """Find, name and add the effects the model is missing (module doc).
+
+    Args:
+        train, holdout: measured runs (``Run`` or files) to fit and to judge on.
+        candidates: library effect names (default all the array supports; ``fpvjax effects``).
+        fit_parameters: base model leaves fitted at every step.
+        min_gain: relative held-out error reduction an effect must bring (default 5 %).
+        max_steps: most effects to add.
+        base_iterations, refine_iterations: Levenberg-Marquardt iterations of the base and the candidate fits.
+        problem: a ready :class:`DiscoveryProblem` (then ``train``, ``holdout`` and problem arguments are unused).
+        learned: when no library effect earns its place but the residual is not white, train the learned
+            correction (:func:`fpvjax.discover.learned_correction`) and regress it onto the library.
+        problem_kwargs: ``array``, ``db``, ``channels``, ``t_start``, ``grid_rate``, ``settings``.
+    Returns:
+        a :class:`DiscoveryResult`; ``to_dict()`` is the ``fpvjax discover --json`` object.
+    """
+    if not (isinstance(min_gain, (int, float)) and 0 <= min_gain < 1):
+        raise ValueError(f"min_gain must be a fraction in [0, 1), got {min_gain!r}.")
+    if problem is None:
+        problem = DiscoveryProblem(train, holdout, candidates=candidates, fit=fit_parameters, **problem_kwargs)
+    base_idx = [problem.names.index(n) for n in problem.base_fit]
+    offsets = [problem.offset_index(k) for k in problem.train_runs]
+    LOG.info("compare: fitting the base model %s", problem.base_fit)
+    current = fit(problem, base_idx + offsets, problem.x0(), max_iterations=base_iterations, progress=progress)
+    held = heldout(problem, current.x) if problem.holdout_runs else None
+    err = held.error if held is not None else current.error
+    sig0 = _signature_of(problem, current, held)
+    LOG.info("base: training error %.4g, held-out error %.4g; residual %s", current.error, err, describe(sig0))
+    base = {"parameters": _param_table(problem, current, problem.base_fit), "training_error": current.error,
+            "heldout_error": err, "time_offsets": current.offsets, "signature": describe(sig0)}
+    steps, rejected, first_ranking, fits, helds = [], None, [], [current], [held]
+    remaining = list(problem.candidates)
+    sig = sig0
+    for _ in range(max_steps):
+        if not remaining:
+            break
+        ranking = screen(problem, current, held, remaining)
+        first_ranking = first_ranking or ranking
+        best = ranking[0]
+        predicted = best.heldout_error if held is not None else best.training_error
+        LOG.info("name: best candidate %s (predicted held-out error %.4g, dBIC %.4g)", best.effect, predicted, best.delta_bic)
+        extra = list(problem.candidate_index[best.effect])
+        x_start = current.x.copy()
+        for i, name in zip(extra, best.parameters):
+            x_start[i] = best.parameters[name] / problem.params[i].scale
+        white = sig["whiteness"]["white"]
+        if predicted > err * (1.0 - (1.0 if white else 0.5) * min_gain):
+            why = ("the residuals are white and no candidate promises min_gain" if white
+                   else "its predicted held-out gain is below half of min_gain")
+            rejected = Step(best.effect, {n: {"value": v} for n, v in best.parameters.items()}, best.heldout_error, err,
+                            predicted, best.delta_bic, False, why, ranking)
+            break
+        refined = fit(problem, current.active + extra, x_start, max_iterations=refine_iterations, progress=progress)
+        held_new = heldout(problem, refined.x) if held is not None else None
+        err_new = held_new.error if held_new is not None else refined.error
+        d_bic = refined.bic - current.bic
+        sig_new = _signature_of(problem, refined, held_new)
+        step = Step(best.effect, _param_table(problem, refined, [problem.names[i] for i in extra]), err_new, err, err_new,
+                    d_bic, False, _explained(sig, sig_new), ranking, sig_new)
+        if err_new <= err * (1.0 - min_gain) and d_bic < 0:
+            step.accepted = True
+            steps.append(step)
+            LOG.info("add: %s earns its parameters (held-out %.4g -> %.4g); %s", best.effect, err, err_new, step.explained)
+            current, held, err, sig = refined, held_new, err_new, sig_new
+            fits.append(current)
+            helds.append(held)
+            remaining.remove(best.effect)
+        else:
+            rejected = step
+            LOG.info("stop: %s does not earn its parameters (held-out %.4g -> %.4g, dBIC %.4g)", best.effect, err, err_new, d_bic)
+            break
+    all_names = problem.base_fit + [problem.names[i] for s in steps for i in problem.candidate_index[s.effect]]
+    final = {"heldout_error": err, "training_error": current.error, "residual_white": bool(sig["whiteness"]["white"]),
+             "effects": [s.effect for s in steps], "parameters": _param_table(problem, current, all_names),
+             "time_offsets": {**current.offsets, **(held.offsets if held is not None else {})},
+             "signature": describe(sig), "warnings": current.warnings}
+    result = DiscoveryResult(steps=steps, rejected=rejected, base=base, final=final, ranking=first_ranking,
+                             signature_before=sig0, signature_after=sig, problem=problem, fits=fits, heldouts=helds)
+    if learned and not sig["whiteness"]["white"]:
+        from ._learned import learned_correction
+
+        result.learned = learned_correction(problem, current, held).to_dict()
+    return result
