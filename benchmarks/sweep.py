@@ -25,9 +25,9 @@ median of ``--repeats``; the 1-minute load average around every timing):
 4. the same batch of 64 sharded over 2 host devices (a subprocess with
    ``XLA_FLAGS=--xla_force_host_platform_device_count=2``: two XLA CPU devices, each on
    its own thread, i.e. both cores);
-5. a fixed-step variant (Tsit5, ``diffrax.ConstantStepSize``, dt = ``FIXED_DT``, a
-   benchmark-only solve mirroring ``fpvjax.sim.solve``): throughput at batch 64 and its
-   error against the adaptive run (largest difference relative to each quantity's largest value);
+5. a constant-step variant (``SolverSettings(step=FIXED_DT)``, Tsit5 without error
+   control, where the installed fpvjax has it): throughput at batch 64 and its error
+   against the adaptive run (largest difference relative to each quantity's largest value);
 6. the host-side statistics (``member_summary``) per member.
 
 Prints a table and writes ``benchmarks/results/sweep.json`` (``--quick``: ``/tmp/sweep_quick.json``).
@@ -62,9 +62,6 @@ import fpvjax  # noqa: E402,F401
 from fpvjax.cases import load_case  # noqa: E402
 from fpvjax.model import set_parameters  # noqa: E402
 from fpvjax.sim import SolverSettings, case_model, channels, default_max_steps  # noqa: E402
-from fpvjax.sim._pure import with_element_states  # noqa: E402
-from fpvjax.sim._simulate import _vector_field, solve  # noqa: E402
-from fpvjax.sim._statics import static_state  # noqa: E402
 from fpvjax.sweep._forward import ForwardConfig, make_mesh, place, run_chunk  # noqa: E402
 from fpvjax.sweep._results import member_summary  # noqa: E402
 from fpvjax.waves import wave_load  # noqa: E402
@@ -74,7 +71,7 @@ CASE = "WR10"
 NAME = "ropes.diagonal.stiffness"
 BATCHES = (1, 8, 64, 256)
 LOOP_N = 64
-FIXED_DT = 2.0e-3
+FIXED_DT = 4.0e-3
 TARGET_SPEEDUP = 3.0
 
 
@@ -99,7 +96,7 @@ def setup():
     load = wave_load(case.wave(), db, duration=DURATION)
     tm = np.arange(0.0, DURATION + 1e-12, 1 / 120)
     tt = np.arange(0.0, DURATION + 1e-12, 1 / 50)
-    return case, model, load, tm, tt
+    return case, model, load, tm, tt, db
 
 
 def batch_run(model, load, tm, tt, values, settings, mesh):
@@ -114,48 +111,18 @@ def batch_run(model, load, tm, tt, values, settings, mesh):
     return compiled, args, compile_s
 
 
-def member_steps(model, load, tm, tt, values, settings):
-    """Accepted + rejected steps of each member (a mirror of channels() that returns the step count)."""
+def member_steps(case, model, db, values, settings):
+    """Solver steps (accepted + rejected) of each member, from ``fpvjax simulate``'s path (one jitted solve)."""
+    from fpvjax.sim import run_case
 
-    @eqx.filter_jit
-    def steps(model, k):
-        m = set_parameters(model, {NAME: k})
-        q, elements, _ = static_state(m)
-        y0 = with_element_states(m.initial_state(q), elements)
-        _, _, n = solve(m, load, y0, (jnp.asarray(tm), jnp.asarray(tt)), DURATION, settings, default_max_steps(DURATION))
-        return n
-
-    return np.array([int(steps(model, jnp.asarray(k))) for k in values])
+    return np.array([run_case(case, duration=DURATION, model=set_parameters(model, {NAME: float(k)}), db=db,
+                              settings=settings).simulation.num_steps for k in values])
 
 
-@eqx.filter_jit
-def fixed_channels(model, load, values, tm, tt, dt):
-    """Batched channels with a constant step (benchmark-only variant of fpvjax.sim.solve)."""
+def has_constant_step() -> bool:
+    import dataclasses
 
-    def one(k):
-        m = set_parameters(model, {NAME: k})
-        q, elements, _ = static_state(m)
-        y0 = with_element_states(m.initial_state(q), elements)
-        minv = jnp.linalg.inv(m.total_mass_matrix())
-        sol = diffrax.diffeqsolve(diffrax.ODETerm(_vector_field), diffrax.Tsit5(), t0=0.0, t1=DURATION, dt0=dt, y0=y0,
-                                  args=(m, load, minv), saveat=diffrax.SaveAt(ts=tt),
-                                  stepsize_controller=diffrax.ConstantStepSize(), max_steps=int(DURATION / dt) + 16,
-                                  throw=False)
-        ys = sol.ys
-
-        def at(t, y):
-            o = {}
-            for e, s in zip(m.forces, y.elements):
-                o.update(e.outputs(t, y.q, y.v, s, m))
-            return o
-
-        out = {k_: v for k_, v in jax.vmap(at)(tt, ys).items() if k_.endswith("_tension")}
-        rel = ys.q - q[None]
-        out["heave"] = rel[:, :, 2]
-        out["pitch"] = rel[:, :, 4]
-        return out
-
-    return jax.vmap(one)(values)
+    return "step" in {f.name for f in dataclasses.fields(SolverSettings)}
 
 
 _SHARDED = """
@@ -164,7 +131,7 @@ sys.path.insert(0, {root!r}); sys.path.insert(0, {bench!r})
 import numpy as np, jax
 import sweep as b
 from fpvjax.sim import SolverSettings
-case, model, load, tm, tt = b.setup()
+case, model, load, tm, tt, db = b.setup()
 values = np.linspace(50.0, 260.0, {n})
 out = {{}}
 for ndev in (2, 1):
@@ -186,7 +153,7 @@ def main(argv=None):
     out_path = Path("/tmp/sweep_quick.json") if args.quick else ROOT / "benchmarks" / "results" / "sweep.json"
     log = lambda s: print(s, flush=True)  # noqa: E731
     settings = SolverSettings()
-    case, model, load, tm, tt = setup()
+    case, model, load, tm, tt, db = setup()
     mesh = make_mesh(jax.devices()[:1])
     res = {"case": CASE, "duration_s": DURATION, "parameter": NAME, "settings": {"rtol": settings.rtol, "atol": settings.atol},
            "machine": machine_info({"jax": jax.__version__, "diffrax": diffrax.__version__, "equinox": eqx.__version__,
@@ -211,31 +178,30 @@ def main(argv=None):
     res["speedup_batch_over_loop"] = res["batches"][key]["throughput"] / t["throughput"]
     log(f"loop of {loop_n}: {t['median_s']:.3f} s -> {t['throughput']:.1f}; batch {key} / loop = {res['speedup_batch_over_loop']:.2f}x")
     # steps per member
-    steps = member_steps(model, load, tm, tt, values, settings)
+    steps = member_steps(case, model, db, values, settings)
     res["steps"] = {"mean": float(steps.mean()), "max": int(steps.max()), "min": int(steps.min()),
                     "vmap_efficiency_mean_over_max": float(steps.mean() / steps.max())}
     log(f"steps per member: mean {steps.mean():.0f}, min {steps.min()}, max {steps.max()} "
         f"(a batch pays the max: efficiency {steps.mean() / steps.max():.2f})")
-    # fixed step
-    vals = jnp.asarray(values)
-    t0 = time.perf_counter()
-    fixed = eqx.filter_jit(fixed_channels).lower(model, load, vals, tmj, ttj, FIXED_DT).compile()
-    cf = time.perf_counter() - t0
-    fout, tf = timed(lambda: fixed(model, load, vals, tmj, ttj, FIXED_DT), args.repeats)
-    config = ForwardConfig(names=(NAME,), duration=DURATION, settings=settings, max_steps=default_max_steps(DURATION),
-                           load_batched=False)
-    _, placed = place(mesh, load, np.asarray(values)[:, None], config)
-    ref, _ = run_chunk(model, load, placed, tm, tt, None, None, config, mesh)
-    t_err = max(float(np.max(np.abs(np.asarray(fout[k]) - np.asarray(ref[k])))) for k in fout if k.endswith("_tension"))
-    t_scale = max(float(np.max(np.abs(np.asarray(ref[k])))) for k in ref if k.endswith("_tension"))
-    # common times every 0.1 s: every 12th motion sample (120 Hz), every 5th tension-grid sample (50 Hz)
-    h_ref = np.stack([np.asarray(ref[f"body{i + 1}_heave"]) for i in range(6)], axis=-1)[:, ::12]
-    tf.update(compile_s=cf, dt=FIXED_DT, steps=int(DURATION / FIXED_DT), throughput=loop_n * DURATION / tf["median_s"],
-              tension_error_rel=t_err / t_scale,
-              heave_error_rel=float(np.max(np.abs(np.asarray(fout["heave"])[:, ::5] - h_ref)) / np.max(np.abs(h_ref))))
-    res["fixed_step"] = tf
-    log(f"fixed step dt = {FIXED_DT * 1e3:.1f} ms, batch {loop_n}: {tf['median_s']:.3f} s -> {tf['throughput']:.1f}; "
-        f"tension error {tf['tension_error_rel']:.2e}, heave error {tf['heave_error_rel']:.2e} (of the largest value)")
+    # the adaptive batch of loop_n as the reference, and a constant-step batch
+    ref_fn, ref_args, _ = batch_run(model, load, tm, tt, values, settings, mesh)
+    ref, _ = ref_fn(*ref_args)
+    if has_constant_step():
+        fixed_settings = SolverSettings(step=FIXED_DT)
+        fn, a, cf = batch_run(model, load, tm, tt, values, fixed_settings, mesh)
+        (fout, _), tf = timed(lambda: fn(*a), args.repeats)
+        err = {}
+        for group, suffixes in (("tension", ("_tension",)), ("heave", ("_heave",)), ("surge", ("_surge",))):
+            names = [k for k in ref if k.endswith(suffixes)]
+            scale = max(float(np.max(np.abs(np.asarray(ref[k])))) for k in names)
+            err[group] = max(float(np.max(np.abs(np.asarray(fout[k]) - np.asarray(ref[k])))) for k in names) / scale
+        tf.update(compile_s=cf, dt=FIXED_DT, steps=int(round(DURATION / FIXED_DT)),
+                  throughput=loop_n * DURATION / tf["median_s"], error_rel=err)
+        res["fixed_step"] = tf
+        log(f"fixed step dt = {FIXED_DT * 1e3:.1f} ms ({tf['steps']} steps), batch {loop_n}: {tf['median_s']:.3f} s -> "
+            f"{tf['throughput']:.1f}; error vs adaptive (of each quantity's largest value) {err}")
+    else:
+        res["fixed_step"] = {"note": "SolverSettings has no constant-step option in this version"}
     # host statistics
     member = {k: np.asarray(v)[0] for k, v in ref.items()}
     member["wave_elevation"] = np.asarray(jax.vmap(load.elevation)(jnp.asarray(tm)))
@@ -266,7 +232,10 @@ def main(argv=None):
     log(f"| batch {key} / loop | {res['speedup_batch_over_loop']:.2f}x (target {TARGET_SPEEDUP}x) |")
     if "speedup_two_devices_over_loop" in res:
         log(f"| batch {loop_n} on 2 host devices / loop | {res['speedup_two_devices_over_loop']:.2f}x |")
-    log(f"| fixed step {FIXED_DT * 1e3:.0f} ms, batch {loop_n} | {tf['throughput']:.1f} (tension error {tf['tension_error_rel']:.1e}) |")
+    if "throughput" in res["fixed_step"]:
+        tf = res["fixed_step"]
+        log(f"| fixed step {FIXED_DT * 1e3:.0f} ms, batch {loop_n} | {tf['throughput']:.1f} "
+            f"(tension error {tf['error_rel']['tension']:.1e}) |")
     out_path.parent.mkdir(parents=True, exist_ok=True)
     out_path.write_text(json.dumps(res, indent=1) + "\n")
     log(f"wrote {out_path}")

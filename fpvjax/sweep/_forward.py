@@ -42,6 +42,7 @@ import jax.numpy as jnp
 import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec as P
 
+from ..array import DOF_NAMES
 from ..model import set_parameters
 from ..sim import SolverSettings, channels
 from ..sim._statics import static_solve
@@ -93,8 +94,6 @@ def member_channels(model, load, values, t_motion, t_tension, q0, v0, config: Fo
     if ropes is not None:
         nb = m.n_bodies
         q_static = static_solve(m)[0] if (config.from_rest and m.forces) else jnp.zeros((nb, 6))
-        from ..array import DOF_NAMES
-
         rel = jnp.stack([jnp.stack([out[f"body{i + 1}_{d}"] for d in DOF_NAMES], axis=-1) for i in range(nb)], axis=1)
         q = rel + q_static[None]
         lengths = jax.vmap(lambda qi: ropes._geometry(qi, jnp.zeros_like(qi), m)[0])(q)

@@ -31,7 +31,6 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ..cases import LoadCase, load_case
 
 SMOOTH = ("mean", "std", "rms", "amplitude", "softmax", "softmin")
 NONSMOOTH = ("max", "min")

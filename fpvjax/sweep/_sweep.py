@@ -23,6 +23,7 @@ import math
 import sys
 import time
 
+import jax
 import numpy as np
 
 from ..cases import LoadCase, load_case
@@ -70,8 +71,6 @@ def _loads(plan, case, db, duration):
     keys = [tuple(plan.member_values(i)[n] for n in plan.case_names) for i in range(plan.n_members)]
     distinct = list(dict.fromkeys(keys))
     built = [wave_load(plan.member_case(case, keys.index(k)).wave(), db, duration=duration) for k in distinct]
-    import jax
-
     shapes = {tuple(x.shape for x in jax.tree_util.tree_leaves(b)) for b in built}
     if len(shapes) > 1:  # irregular seas of different Tp pick different load steps: use the finest for all
         dt = min(float(b.dt) for b in built)
@@ -184,8 +183,6 @@ def sweep(model_or_case, values: dict, *, mode: str = "grid", case=None, duratio
                    t_tension=t_tension, q0=None if q0 is None else np.asarray(q0, float),
                    v0=None if v0 is None else np.asarray(v0, float), config=config, cases=cases,
                    body_names=tuple(model.body_names), keep_series=bool(keep_series))
-    import jax
-
     one_load = loads if load_index is None else jax.tree_util.tree_map(lambda x: x[0], loads)
     t_start = time.perf_counter()
     if executor == "local":
