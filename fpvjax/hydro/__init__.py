@@ -15,5 +15,13 @@ from ._build import (
 )
 from ._convention import PHASE_CONVENTION as PHASE_CONVENTION, from_capytaine as from_capytaine
 from ._database import HydroDatabase as HydroDatabase, HydroDatabaseError as HydroDatabaseError
+from ._neighbourhood import (
+    cluster_array as cluster_array,
+    expand_cluster as expand_cluster,
+    lattice_of as lattice_of,
+    neighbourhood_pieces as neighbourhood_pieces,
+    position_classes as position_classes,
+    radiation_pieces as radiation_pieces,
+)
 from ._mesh import first_irregular_frequency as first_irregular_frequency, float_body as float_body
 from ._rao import body_rao as body_rao, response_amplitude_operator as response_amplitude_operator

@@ -22,6 +22,7 @@ LOG = logging.getLogger(__name__)
 
 DEFAULT_HEADINGS_DEG = (0.0, 15.0, 30.0, 45.0, 60.0, 75.0, 90.0, 180.0, 270.0)
 SHIPPED_DATABASE = "upm_3x2_hydro.nc"
+INTERACTIONS = ("full", "none", "neighbourhood")
 
 
 def default_omegas(n: int = 48, t_min: float = 0.2, t_max: float = 3.0) -> tuple[float, ...]:
@@ -42,9 +43,17 @@ class HydroSettings:
             study (``benchmarks/hydro_build.py``).
         omegas: finite angular frequencies [rad/s].
         headings_deg: wave headings [deg].
-        interaction: ``"full"`` (all floats in one capytaine Multibody) or
+        interaction: ``"full"`` (all floats in one capytaine Multibody),
             ``"none"`` (one float solved alone, coefficients replicated and the
-            excitation shifted in phase to each float's position).
+            excitation shifted in phase to each float's position) or
+            ``"neighbourhood"`` (a lattice: a cluster of at most
+            (2 cluster_reach + 1)^2 floats solved with full interaction, its
+            coefficients applied to every float by position class, coupling kept
+            between floats within ``cluster_reach`` lattice steps;
+            :mod:`fpvjax.hydro._neighbourhood`).
+        cluster_reach: lattice steps of coupling kept by ``"neighbourhood"`` (1: a
+            3x3 cluster).
+            Not part of the cache key of the other interactions.
         lid: ``"auto"`` (a lid where the highest frequency reaches 80 % of the
             first irregular frequency), ``"yes"`` or ``"no"``.
         drift: also compute per-float mean drift coefficients.
@@ -56,10 +65,13 @@ class HydroSettings:
     interaction: str = "full"
     lid: str = "auto"
     drift: bool = True
+    cluster_reach: int = 1
 
     def __post_init__(self):
-        if self.interaction not in ("full", "none"):
-            raise ValueError(f"interaction = {self.interaction!r}: use 'full' or 'none'.")
+        if self.interaction not in INTERACTIONS:
+            raise ValueError(f"interaction = {self.interaction!r}: use 'full', 'none' or 'neighbourhood'.")
+        if not isinstance(self.cluster_reach, int) or isinstance(self.cluster_reach, bool) or self.cluster_reach < 1:
+            raise ValueError(f"cluster_reach must be an integer >= 1, got {self.cluster_reach!r}.")
         if self.lid not in ("auto", "yes", "no"):
             raise ValueError(f"lid = {self.lid!r}: use 'auto', 'yes' or 'no'.")
         if not self.panel_size > 0:
@@ -73,9 +85,13 @@ def cache_key(array: ArrayDefinition, settings: HydroSettings) -> str:
     """Hash of everything the database depends on (inputs and code versions)."""
     import capytaine
 
+    settings_dict = dataclasses.asdict(settings)
+    if settings.interaction != "neighbourhood":
+        # the reach means nothing there: keep the keys of existing databases (the shipped one included)
+        settings_dict.pop("cluster_reach")
     payload = {
         "array": array_to_dict(array),
-        "settings": dataclasses.asdict(settings),
+        "settings": settings_dict,
         "capytaine": capytaine.__version__,
         "schema": SCHEMA_VERSION,
     }
@@ -147,6 +163,8 @@ def compute_database(array: ArrayDefinition, settings: HydroSettings | None = No
     import capytaine
 
     settings = settings or HydroSettings()
+    if settings.interaction == "neighbourhood":
+        return _neighbourhood_database(array, settings, progress=progress)
     env = array.environment
     lid = _lid_needed(array, settings)
     omegas = np.asarray(settings.omegas, dtype=float)
@@ -228,6 +246,21 @@ def compute_database(array: ArrayDefinition, settings: HydroSettings | None = No
             "cache_key": cache_key(array, settings),
         },
     )
+
+
+def _neighbourhood_database(array: ArrayDefinition, settings: HydroSettings, *, progress: bool) -> HydroDatabase:
+    """Full interaction on the cluster (through the cache), expanded to the lattice by position class."""
+    from ._neighbourhood import cluster_array, expand_cluster
+
+    cluster = cluster_array(array, settings.cluster_reach)
+    cluster_db = load_database(cluster, dataclasses.replace(settings, interaction="full"), progress=progress)
+    db = expand_cluster(array, cluster_db, settings.cluster_reach)
+    db.attrs.update(
+        array=json.dumps(array_to_dict(array)),
+        settings=json.dumps(dataclasses.asdict(settings)),
+        cache_key=cache_key(array, settings),
+    )
+    return db
 
 
 def _fpvjax_version() -> str:
