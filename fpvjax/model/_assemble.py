@@ -22,6 +22,8 @@ from ._radiation import RadiationFit, fit_radiation, real_modal_form
 LOG = logging.getLogger(__name__)
 
 SHIPPED_FIT = "upm_3x2_radiation.npz"
+#: ``assemble(..., radiation=...)``: one fit of the whole coupled kernel, or one per float's column.
+RADIATION_STRUCTURES = ("dense", "per-float")
 _MEMORY_CACHE: dict[str, RadiationFit] = {}
 
 
@@ -89,16 +91,29 @@ def assemble(
     damping_linear=None,
     damping_quadratic=None,
     forces: tuple = (),
+    radiation: str = "dense",
 ) -> Model:
     """Build the JAX model of ``array`` (default: the reference 3x2) from its database.
 
     Args:
         array: the array definition.
         db: its hydrodynamic database (default: loaded for ``array``).
-        fit: a radiation fit (default: fitted/cached for ``db``).
+        fit: a radiation fit (default: fitted/cached for ``db``; ``radiation="dense"`` only).
         damping_linear, damping_quadratic: (nb, 6) other damping (default zero).
         forces: force elements to include (ropes, lines, effects).
+        radiation: ``"dense"`` (one state-space fit of the whole coupled kernel) or
+            ``"per-float"`` (the kernel as a sum of small passive pieces: each float
+            alone for an ``interaction="none"`` database, rectangles of neighbours for
+            ``"neighbourhood"``; :class:`~fpvjax.model.PieceRadiation`, identical pieces
+            fitted once).  ``"per-float"`` also uses 6x6 float blocks of the mass matrix
+            and the hydrostatic stiffness where they have no cross-float terms, so the
+            right-hand side of an ``interaction="none"`` array costs O(floats).
     """
+    if radiation not in RADIATION_STRUCTURES:
+        raise ValueError(f"radiation = {radiation!r} is unknown. Suggested solution: use one of {RADIATION_STRUCTURES}.")
+    if radiation != "dense" and fit is not None:
+        raise ValueError("fit= is a fit of the whole kernel, used by radiation='dense' only. "
+                         "Suggested solution: drop fit=, or assemble with radiation='dense'.")
     array = array or default_array()
     db = db if db is not None else load_database(array)
     if tuple(db.body_names) != array.float_names:
@@ -106,8 +121,18 @@ def assemble(
             f"the hydrodynamic database is for floats {list(db.body_names)}, the array has {list(array.float_names)}. "
             "Suggested solution: build the database for this array (fpvjax hydro build --array FILE)."
         )
-    fit = fit or radiation_fit(db, tolerance=fit_tolerance)
     nb = array.n_floats
+    if radiation == "dense":
+        memory = _radiation_module(fit or radiation_fit(db, tolerance=fit_tolerance))
+        block_mass = block_stiffness = False
+    else:
+        from ..hydro import radiation_pieces
+        from ._piece_fit import piece_fits
+        from ._piece_radiation import piece_radiation
+
+        pieces = radiation_pieces(array, db)
+        memory = piece_radiation([m for m, _, _ in pieces], piece_fits(db.omega, pieces, tolerance=fit_tolerance))
+        block_mass, block_stiffness = (not _cross_float_terms(x, nb) for x in (db.added_mass_inf, db.hydrostatic_stiffness))
     types = [array.type_of(i) for i in range(nb)]
     f64 = lambda x: jnp.asarray(np.asarray(x, dtype=float))  # noqa: E731
     return Model(
@@ -119,10 +144,19 @@ def assemble(
         added_mass_inf=f64(db.added_mass_inf),
         added_mass_scale=f64(1.0),
         hydrostatic_stiffness=f64(db.hydrostatic_stiffness),
-        radiation=_radiation_module(fit),
+        radiation=memory,
         damping_linear=f64(np.zeros((nb, 6)) if damping_linear is None else damping_linear),
         damping_quadratic=f64(np.zeros((nb, 6)) if damping_quadratic is None else damping_quadratic),
         forces=tuple(forces),
         rho=f64(array.environment.rho),
         g=f64(array.environment.g),
+        block_mass=block_mass,
+        block_stiffness=block_stiffness,
     )
+
+
+def _cross_float_terms(matrix, nb: int) -> bool:
+    """Whether a (6 nb, 6 nb) matrix has a nonzero entry outside its 6x6 float blocks."""
+    x = np.asarray(matrix).reshape(nb, 6, nb, 6).copy()
+    x[np.arange(nb), :, np.arange(nb), :] = 0.0
+    return bool(np.any(x != 0.0))

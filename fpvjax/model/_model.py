@@ -23,6 +23,12 @@ import jax.numpy as jnp
 from ._forces import ForceElement
 
 
+def _float_blocks(matrix, nb: int):
+    """The (nb, 6, 6) diagonal float blocks of an (6 nb, 6 nb) matrix."""
+    i = jnp.arange(nb)
+    return matrix.reshape(nb, 6, nb, 6)[i, :, i, :]
+
+
 class Radiation(eqx.Module):
     """Radiation memory in real modal form: :math:`\\dot z = A z + B \\dot q`, :math:`F = -C z`,
     with A block diagonal (2x2 blocks [[sigma, omega], [-omega, sigma]] for pole pairs,
@@ -66,6 +72,10 @@ class Radiation(eqx.Module):
         ])
         return dz + self.b @ v
 
+    def output(self, z):
+        """C z (the radiation memory force is its negative)."""
+        return self.c @ z
+
 
 class State(eqx.Module):
     """Dynamic state: coordinates q and velocities v (nbody, 6), radiation states z, element states."""
@@ -86,11 +96,15 @@ class Model(eqx.Module):
         body_inertia: (nb, 3) principal moments about the centre of mass [kg m^2].
         added_mass_inf: (n, n) [kg, kg m, kg m^2]; added_mass_scale: scalar multiplier.
         hydrostatic_stiffness: (n, n).
-        radiation: the fitted radiation memory.
+        radiation: the fitted radiation memory (:class:`Radiation`, or the per-float
+            :class:`~fpvjax.model.PieceRadiation` of large arrays).
         damping_linear: (nb, 6) [N/(m/s), N m/(rad/s)].
         damping_quadratic: (nb, 6) [N/(m/s)^2, N m/(rad/s)^2].
         forces: the force elements.
         rho, g: water density [kg/m^3] and gravity [m/s^2].
+        block_mass, block_stiffness: static; the total mass matrix / hydrostatic stiffness
+            has no cross-float terms, so the equations use its 6x6 float blocks (cost
+            linear in the number of floats; set by ``assemble(..., radiation="per-float")``).
     """
 
     body_names: tuple = eqx.field(static=True)
@@ -107,6 +121,8 @@ class Model(eqx.Module):
     forces: tuple
     rho: jnp.ndarray
     g: jnp.ndarray
+    block_mass: bool = eqx.field(static=True, default=False)
+    block_stiffness: bool = eqx.field(static=True, default=False)
 
     @property
     def n_bodies(self) -> int:
@@ -143,6 +159,12 @@ class Model(eqx.Module):
     def total_mass_matrix(self) -> jnp.ndarray:
         return self.rigid_body_mass_matrix() + self.added_mass_scale * self.added_mass_inf
 
+    def inverse_mass_matrix(self) -> jnp.ndarray:
+        """Inverse of the total mass matrix: dense (n, n), or its float blocks (nb, 6, 6) if ``block_mass``."""
+        if self.block_mass:
+            return jnp.linalg.inv(_float_blocks(self.total_mass_matrix(), self.n_bodies))
+        return jnp.linalg.inv(self.total_mass_matrix())
+
     def initial_state(self, q0=None, v0=None) -> State:
         """State at rest, or with initial offsets ``q0`` and velocities ``v0`` (nbody, 6)."""
         nb = self.n_bodies
@@ -165,19 +187,23 @@ class Model(eqx.Module):
         return total, tuple(derivs)
 
     def vector_field(self, t, y: State, args) -> State:
-        """dy/dt.  ``args = (wave_load, inverse total mass matrix)``."""
+        """dy/dt.  ``args = (wave_load, inverse_mass_matrix())`` (dense (n, n) or float blocks (nb, 6, 6))."""
         load, minv = args
         nb = self.n_bodies
         qf, vf = y.q.reshape(-1), y.v.reshape(-1)
         f_elem, d_elem = self.element_forces(t, y.q, y.v, y.elements)
+        if self.block_stiffness:
+            restoring = jnp.einsum("bij,bj->bi", _float_blocks(self.hydrostatic_stiffness, nb), y.q).reshape(-1)
+        else:
+            restoring = self.hydrostatic_stiffness @ qf
         force = (
             (load.force(t) if load is not None else 0.0)
-            - self.hydrostatic_stiffness @ qf
-            - self.radiation.c @ y.z
+            - restoring
+            - self.radiation.output(y.z)
             - (self.damping_linear * y.v + self.damping_quadratic * y.v * jnp.abs(y.v)).reshape(-1)
             + f_elem.reshape(-1)
         )
-        acc = minv @ force
+        acc = minv @ force if minv.ndim == 2 else jnp.einsum("bij,bj->bi", minv, force.reshape(nb, 6)).reshape(-1)
         dz = self.radiation.state_derivative(y.z, vf)
         return State(q=y.v, v=acc.reshape(nb, 6), z=dz, elements=d_elem)
 

@@ -114,19 +114,18 @@ def retardation_kernel(omega, damping, t, *, tail_power: float = 3.0, omega_cut:
 
     Args:
         omega: database frequencies (nw,), increasing [rad/s].
-        damping: B(omega), shape (nw, n, n).
+        damping: B(omega), shape (nw, n, n) (or (nw, p, q): a block of the kernel).
         t: times [s], shape (nt,).
         tail_power: B decays as omega^-tail_power beyond the database.
         omega_cut: upper limit of the integral (default 4 omega_max).
     Returns:
-        K(t), shape (nt, n, n).
+        K(t), shape (nt, n, n) (or (nt, p, q)).
     """
     omega = np.asarray(omega, dtype=float)
     wmax = omega[-1]
     omega_cut = omega_cut or 4.0 * wmax
     dw = min(np.min(np.diff(omega)) / 4.0, np.pi / (4.0 * max(t[-1], 1e-9)))
     grid = np.arange(0.0, omega_cut + dw, dw)
-    n = damping.shape[1]
     flat = damping.reshape(len(omega), -1)
     inside = grid <= wmax
     bg = np.empty((grid.size, flat.shape[1]))
@@ -137,7 +136,7 @@ def retardation_kernel(omega, damping, t, *, tail_power: float = 3.0, omega_cut:
     weights = np.full(grid.size, dw)
     weights[0] = weights[-1] = 0.5 * dw
     cos = np.cos(np.outer(t, grid)) * weights[None, :]
-    return ((2.0 / np.pi) * cos @ bg).reshape(len(t), n, n)
+    return ((2.0 / np.pi) * cos @ bg).reshape((len(t),) + damping.shape[1:])
 
 
 def _era(h):
@@ -150,14 +149,15 @@ def _era(h):
     return u, s, vt, h1, m
 
 
-def _realise(u, s, vt, h1, order, n, dt):
+def _realise(u, s, vt, h1, order, n, dt, n_out=None):
+    """Order-``order`` realisation with ``n`` inputs and ``n_out`` (default ``n``) outputs."""
     ur, sr, vr = u[:, :order], s[:order], vt[:order]
     si = 1.0 / np.sqrt(sr)
     ad = (si[:, None] * (ur.T @ h1 @ vr.T)) * si[None, :]
     co = np.sqrt(sr)[:, None] * vr
     ob = ur * np.sqrt(sr)[None, :]
     b = co[:, :n]
-    c = ob[:n, :]
+    c = ob[: n if n_out is None else n_out, :]
     lam, vec = np.linalg.eig(ad)
     # Continuous poles; discrete poles on the negative real axis have no real log:
     # treat them as heavily damped (they stem from Nyquist-level content).

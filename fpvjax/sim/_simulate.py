@@ -94,7 +94,7 @@ def solve(model: Model, load, y0: State, t_save: tuple, t1, settings: SolverSett
     The solver works on the state flattened into one vector (``ravel_pytree``): the same equations and the same
     RMS error norm as on the :class:`State` pytree, with less per-step bookkeeping in diffrax.
     """
-    minv = jnp.linalg.inv(model.total_mass_matrix())
+    minv = model.inverse_mass_matrix()
     flat0, unravel = ravel_pytree(y0)
     term = diffrax.ODETerm(_vector_field)
     saveat = diffrax.SaveAt(subs=[diffrax.SubSaveAt(ts=ts) for ts in t_save])
