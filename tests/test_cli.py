@@ -54,10 +54,11 @@ def test_params_json_lists_the_naming_scheme(capsys):
     assert table["body.mass"]["value"] == pytest.approx(0.0135)
 
 
-def test_demo_json(capsys):
-    code, out, _ = _run(capsys, "demo", "--duration", "6", "--json")
+def test_simulate_wr3_json(capsys):
+    # the WR3 run that `fpvjax demo` used to print (the demo now calibrates; see tests/test_calibrate.py)
+    code, out, _ = _run(capsys, "simulate", "--case", "WR3", "--duration", "6", "--json")
     data = json.loads(out)
-    assert data["case"] == "WR3" and data["force_elements"] == ["ropes", "mooring"]
+    assert code == 0 and data["case"] == "WR3" and set(data["ropes"]) == {f"rope{k}" for k in range(1, 19)}
     # heave of float 1 follows the 45 mm wave (RAO ~ 1 at T = 1.2 s): amplitude near 22.5 mm
     assert data["channels"]["body1_heave"]["amplitude"] == pytest.approx(0.0225, rel=0.1)
     # mooring lines stay near their 0.245 N pretension

@@ -1,0 +1,21 @@
+"""Calibration by autodiff: fit named model leaves to measured runs, with standard errors.
+
+* :func:`synthesize` - a synthetic tank run (truth simulated, then sampled and degraded);
+* :func:`calibrate` - fit parameters by name to one or many runs (Levenberg-Marquardt,
+  Gauss-Newton, Adam, L-BFGS) with a fitted time offset per run, standard errors,
+  correlations and identifiability warnings;
+* :class:`CalibrationProblem` - the residuals, Jacobian and gradient behind it, for
+  custom optimisers and benchmarks.
+"""
+
+from ._calibrate import calibrate as calibrate
+from ._problem import LOSSES as LOSSES, CalibrationProblem as CalibrationProblem
+from ._optimise import METHODS as METHODS
+from ._result import CalibrationResult as CalibrationResult
+from ._synth import (
+    DEFAULT_TENSION_RESOLUTION as DEFAULT_TENSION_RESOLUTION,
+    SynthesisError as SynthesisError,
+    decay_case as decay_case,
+    synthesize as synthesize,
+)
+from ._transforms import CalibrationError as CalibrationError, FitParameter as FitParameter

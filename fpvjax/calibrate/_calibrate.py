@@ -1,0 +1,124 @@
+"""``calibrate``: fit named model leaves to measured runs by gradient, with standard errors."""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+
+import numpy as np
+
+from ._optimise import METHODS, optimise
+from ._problem import CalibrationProblem
+from ._result import CalibrationResult
+from ._transforms import CalibrationError
+from ._uncertainty import covariance
+
+LOG = logging.getLogger("fpvjax.calibrate")
+
+_OPTIONS = {
+    "lm": {"max_iterations", "ftol", "xtol", "gtol", "max_rejections", "max_step"},
+    "gauss-newton": {"max_iterations", "ftol", "xtol", "gtol", "max_rejections", "max_step"},
+    "adam": {"max_iterations", "learning_rate", "ftol", "gtol", "patience"},
+    "lbfgs": {"max_iterations", "memory", "ftol", "xtol", "gtol", "max_backtracks"},
+}
+
+
+def calibrate(runs, fit, *, method: str = "lm", progress: bool = False, measure_cost: bool = True,
+              problem: CalibrationProblem | None = None, **kwargs) -> CalibrationResult:
+    """Fit the model leaves named in ``fit`` to ``runs``; everything else stays frozen.
+
+    Args:
+        runs: a :class:`fpvjax.io.Run`, a run file, or a list of them; all share one parameter set.
+        fit: parameter names (``fpvjax params``), e.g. ``["damping.quadratic.surge", "ropes.straight.stiffness"]``.
+        method: ``"lm"`` (Levenberg-Marquardt, default), ``"gauss-newton"``, ``"adam"`` or ``"lbfgs"``.
+        progress: tqdm progress bar on stderr (iteration, loss, parameters).
+        measure_cost: time a Jacobian/gradient against a forward after the fit (one extra
+            compile of the forward), so that ``n_simulations`` counts them at their measured cost.
+        problem: a ready :class:`CalibrationProblem` (then the problem arguments are not used).
+
+    Problem arguments (see :class:`CalibrationProblem`):
+        array, model, db, mooring: the calibration model (default: the reference 3x2, quasi-static lines).
+        params: fixed values {name: SI} on top of each run's case reference parameters.
+        initial, bounds, transforms, scales: per fitted name: start value, (lower, upper),
+            ``"log"``/``"linear"`` (see :mod:`fpvjax.calibrate._transforms`), linear scale.
+        channels: channel names or glob patterns (default every channel the model produces).
+        weights: {glob pattern: weight} per channel (default 1).
+        loss: ``"time"`` (default), ``"spectral"``, ``"statistics"`` or a dict of them with weights.
+        t_start, t_end: fitted window [s] (a number, a list per run or a dict by run label;
+            default: the case's steady window for waves, the whole record for a decay).
+        fit_time_offset: fit one response time offset per run (default True).
+        waves: per run (dict by label, list, or one for all): a wave, or ``"measured"`` to replay
+            the run's ``wave_elevation``; default the run's regular-wave attributes or its case.
+        cases_file: TOML with extra case definitions.
+        grid_rate: simulation output rate [Hz] interpolated onto the measured times (default 200).
+        max_time_offset: simulated margin beyond the record [s] (default 0.1).
+        max_frequency: top of the spectral loss's band [Hz] (default 5).
+        settings: :class:`fpvjax.sim.SolverSettings`.
+
+    Optimiser options: ``max_iterations``, ``ftol``, ``xtol``, ``gtol`` (all methods), and
+    ``learning_rate``, ``patience`` (adam), ``memory`` (lbfgs), ``max_rejections``, ``max_step`` (lm, gauss-newton).
+
+    Returns:
+        a :class:`CalibrationResult`.
+    Raises:
+        CalibrationError: unknown names, missing channels, runs of another array, runs without a wave.
+        fpvjax.sim.SimulationError: the simulation fails at the start values.
+    """
+    if method not in METHODS:
+        raise CalibrationError(f"unknown method {method!r}; use one of {METHODS}.")
+    options = {k: kwargs.pop(k) for k in list(kwargs) if k in set().union(*_OPTIONS.values())}
+    wrong = sorted(set(options) - _OPTIONS[method])
+    if wrong:
+        raise CalibrationError(f"options {wrong} do not apply to method {method!r}; it takes {sorted(_OPTIONS[method])}.")
+    t0 = time.perf_counter()
+    if problem is None:
+        problem = CalibrationProblem(runs, fit, **kwargs)
+    elif kwargs:
+        raise CalibrationError(f"problem= given together with problem arguments {sorted(kwargs)}: give one or the other.")
+    outcome = optimise(problem, method, problem.x0, progress=progress, **options)
+    if measure_cost:
+        problem.measure_costs(outcome.x)
+    return _result(problem, outcome, method, time.perf_counter() - t0)
+
+
+def _result(problem, outcome, method, wall) -> CalibrationResult:
+    names = problem.names
+    x = outcome.x
+    n_fit = len(names)
+    labels = [f"time_offset[{k}]" for k in problem.labels] if problem.fit_time_offset else []
+    if outcome.jacobian is not None:
+        cov, corr, warnings, cond = covariance(outcome.jacobian, outcome.residuals, problem.block_id, names + labels)
+    else:
+        p = x.size
+        cov, corr, cond = np.full((p, p), np.nan), np.full((p, p), np.nan), math.nan
+        warnings = ["no Jacobian at the optimum (the simulation failed there): no standard errors."]
+    for w in warnings:
+        LOG.warning(w)
+    se_x = np.sqrt(np.abs(np.diag(cov))) * np.abs(problem.derivatives(x))
+    values = problem.values(x)
+    offsets = problem.time_offsets(x) if problem.fit_time_offset else {}
+    cj, cg = problem.counters.cost("jacobian"), problem.counters.cost("gradient")
+    history = []
+    for h in outcome.history:
+        history.append({"iteration": h["iteration"], "loss": h["loss"], "parameters": problem.values(h["x"]),
+                        "simulations": problem.simulations(h["forward"], h["jacobian"], h["gradient"]),
+                        "counts": {k: h[k] for k in ("forward", "jacobian", "gradient")}})
+    c = outcome.counts
+    return CalibrationResult(
+        names=list(names), parameters=values, initial={p.name: p.initial for p in problem.parameters},
+        units={p.name: p.unit for p in problem.parameters}, std_errors={n: float(se_x[k]) for k, n in enumerate(names)},
+        correlation=np.asarray(corr[:n_fit, :n_fit]),
+        time_offsets=offsets,
+        time_offset_std_errors={k: float(se_x[n_fit + i]) for i, k in enumerate(problem.labels)} if offsets else {},
+        loss_initial=float(outcome.history[0]["loss"]), loss_final=float(outcome.loss),
+        loss_history=[float(h["loss"]) for h in outcome.history], history=history, iterations=int(outcome.iterations),
+        converged=bool(outcome.converged), stop_reason=outcome.reason, n_forward=c["forward"], n_jacobian=c["jacobian"],
+        n_gradient=c["gradient"], jacobian_cost=cj, gradient_cost=cg,
+        n_simulations=problem.simulations(c["forward"], c["jacobian"], c["gradient"]), n_runs=problem.n_runs,
+        method=method, warnings=warnings, condition_number=float(cond), wall_s=float(wall),
+        runs=[{"label": p.label, "case": p.case.name, "kind": p.case.kind, "channels": list(p.channels),
+               "excluded_channels": list(p.excluded), "window_s": [p.t_start, p.t_end]} for p in problem.preps],
+        losses=problem.losses, predictions_initial=outcome.initial_predictions, predictions_final=outcome.predictions or {},
+        measured={p.label: p.run for p in problem.preps}, problem=problem,
+    )

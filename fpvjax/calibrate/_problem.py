@@ -1,0 +1,367 @@
+"""A calibration problem: runs, fitted parameters and loss, as residuals, Jacobians and gradients of one vector.
+
+The vector ``x`` the optimisers move is ``[u_1 .. u_p, tau_1 .. tau_R / 10 ms]``: the
+fitted parameters in their unconstrained form (:mod:`._transforms`), then one time
+offset per run when offsets are fitted.  Runs whose shapes agree (same simulated time,
+channels and samples) form one :class:`~._residuals.Group`, simulated together with
+``vmap`` in one compiled solve; groups are summed.  Every evaluation is counted and
+timed, so results can say how many simulations a fit took, with a Jacobian or a
+gradient counted at its measured cost in forward simulations.
+"""
+
+from __future__ import annotations
+
+import math
+import statistics
+import time
+from dataclasses import dataclass, field
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ..model import ParameterError
+from ..sim import SolverSettings
+from ._data import LOG, as_runs, prepare_run
+from ._residuals import Group, group_forward, group_jacobian, group_value_and_grad, welch_amplitude
+from ._transforms import TIME_OFFSET_SCALE, CalibrationError, make_fit_parameters
+
+LOSSES = ("time", "spectral", "statistics")
+
+
+@dataclass
+class Counters:
+    """Problem-level evaluations (each covers every run) and their wall times [s]; the first of each kind includes compilation."""
+
+    forward: list = field(default_factory=list)
+    jacobian: list = field(default_factory=list)
+    gradient: list = field(default_factory=list)
+    measurement: int = 0
+
+    def cost(self, kind: str) -> float | None:
+        """Measured cost of one ``kind`` evaluation in forward evaluations (median of the calls after the first)."""
+        if kind == "forward":
+            return 1.0
+        a, f = getattr(self, kind)[1:], self.forward[1:]
+        if not a or not f:
+            return None
+        return statistics.median(a) / statistics.median(f)
+
+
+def _loss_weights(loss) -> tuple:
+    items = {loss: 1.0} if isinstance(loss, str) else dict(loss)
+    for kind, w in items.items():
+        if kind not in LOSSES:
+            raise CalibrationError(f"unknown loss {kind!r}; use one of {LOSSES} (or a dict of them with weights).")
+        if not (isinstance(w, (int, float)) and math.isfinite(w) and w >= 0):
+            raise CalibrationError(f"loss weight of {kind!r} must be a finite number >= 0, got {w!r}.")
+    items = tuple((k, float(w)) for k, w in items.items() if w > 0)
+    if not items:
+        raise CalibrationError("every loss weight is 0: nothing to fit.")
+    return items
+
+
+def _per_run(value, label: str, index: int, what: str):
+    if isinstance(value, dict):
+        return value.get(label, value.get(index))
+    if isinstance(value, (list, tuple)) and not isinstance(value, str):
+        if len(value) <= index:
+            raise CalibrationError(f"{what} has {len(value)} entries for more runs; give one per run or a dict by label.")
+        return value[index]
+    return value
+
+
+def _stack(trees):
+    """The trees stacked leaf by leaf along a new axis 0.
+
+    Every leaf is stacked, also those equal in all runs: batching only the leaves that
+    differ trips optimistix's implicit Newton under ``jacfwd(vmap(...))`` when a batched
+    leaf does not enter the static residual (a per-case damping), seen with optimistix 0.1.
+    """
+    return jax.tree.map(lambda *x: jnp.stack([jnp.asarray(v) for v in x]), *trees)
+
+
+def streams_of(prep) -> tuple:
+    """The run's fitted channels partitioned by identical sample times: ((names...), ...) in channel order."""
+    out: list[list[str]] = []
+    for c in prep.channels:
+        for members in out:
+            if np.array_equal(prep.t[members[0]], prep.t[c]):
+                members.append(c)
+                break
+        else:
+            out.append([c])
+    return tuple(tuple(m) for m in out)
+
+
+def _signature(prep, load):
+    shapes = tuple((names, prep.t[names[0]].size) for names in streams_of(prep))
+    load_sig = None if load is None else (str(jax.tree.structure(load)), tuple(np.shape(x) for x in jax.tree.leaves(load)))
+    return (round(prep.duration, 9), shapes, load_sig)
+
+
+class CalibrationProblem:
+    """The fit of ``fit`` (parameter names) to ``runs``; see :func:`fpvjax.calibrate.calibrate` for the arguments."""
+
+    def __init__(self, runs, fit, *, array=None, model=None, db=None, params=None, initial=None, bounds=None, transforms=None,
+                 scales=None, channels=None, weights=None, loss="time", t_start=None, t_end=None, fit_time_offset=True,
+                 waves=None, cases_file=None, mooring="quasi-static", grid_rate=200.0, max_time_offset=0.1,
+                 max_frequency=5.0, settings: SolverSettings | None = None):
+        from ..array import default_array
+        from ..hydro import load_database
+        from ..sim import case_model
+        from ..waves import wave_load
+
+        labelled = as_runs(runs)
+        if not (isinstance(grid_rate, (int, float)) and grid_rate >= 20):
+            raise CalibrationError(f"grid_rate must be >= 20 Hz, got {grid_rate!r}.")
+        if not (isinstance(max_time_offset, (int, float)) and 0 <= max_time_offset < 5):
+            raise CalibrationError(f"max_time_offset must be a number of seconds in [0, 5), got {max_time_offset!r}.")
+        self.losses = _loss_weights(loss)
+        array = array or default_array()
+        if model is None:
+            db = db if db is not None else load_database(array)
+            model, db = case_model(array, None, db=db, mooring=mooring)
+        params = dict(params or {})
+        both = sorted(set(params) & set([fit] if isinstance(fit, str) else fit))
+        if both:
+            raise CalibrationError(f"{both} are both fitted and fixed (params=). Suggested solution: give a start value "
+                                   "with initial= instead.")
+        make_fit_parameters(model, fit, initial=initial, bounds=bounds, transforms=transforms, scales=scales)  # names first
+        self.preps = []
+        for i, (label, run) in enumerate(labelled):
+            try:
+                self.preps.append(prepare_run(label, run, model, params=params, channels=channels, weights=weights,
+                                              t_start=_per_run(t_start, label, i, "t_start"), t_end=_per_run(t_end, label, i, "t_end"),
+                                              wave=_per_run(waves, label, i, "waves"), cases_file=cases_file,
+                                              margin=float(max_time_offset) + 2.0 / grid_rate))
+            except ParameterError as err:
+                raise CalibrationError(str(err)) from None
+        self.parameters = make_fit_parameters(self.preps[0].model, fit, initial=initial, bounds=bounds, transforms=transforms,
+                                              scales=scales)
+        self.names = [p.name for p in self.parameters]
+        self.fit_time_offset = bool(fit_time_offset) and max_time_offset > 0
+        self.labels = [p.label for p in self.preps]
+        self.settings = settings or SolverSettings()
+        self.grid_rate = float(grid_rate)
+        self.max_frequency = float(max_frequency)
+        if db is None and any(p.wave is not None for p in self.preps):
+            db = load_database(array)
+        self._total_weight = sum(p.weight[c] for p in self.preps for c in p.channels)
+        self._all_channels = sorted({c for p in self.preps for c in p.channels})
+        buckets: dict = {}
+        for k, prep in enumerate(self.preps):
+            load = wave_load(prep.wave, db, duration=prep.duration + 1.0) if prep.wave is not None else None
+            buckets.setdefault(_signature(prep, load), []).append((k, prep, load))
+        self.groups, self.group_runs, self.blocks = [], [], []
+        for members in buckets.values():
+            group, blocks = self._build_group(members)
+            self.groups.append(group)
+            self.group_runs.append(tuple(k for k, _, _ in members))
+            self.blocks.append(blocks)
+        self.block_id = np.concatenate(self.blocks)
+        self.counters = Counters()
+        self.x0 = np.array([p.start() for p in self.parameters] + ([0.0] * len(self.preps) if self.fit_time_offset else []))
+        LOG.info("calibration problem: %d runs in %d group(s), %d residuals, fitting %s%s", len(self.preps), len(self.groups),
+                 self.block_id.size, self.names, " and a time offset per run" if self.fit_time_offset else "")
+
+    # ------------------------------------------------------------------ assembly
+    def _build_group(self, members):
+        preps = [p for _, p, _ in members]
+        first = preps[0]
+        names = first.channels
+        streams = streams_of(first)
+        for p in preps[1:]:
+            if streams_of(p) != streams:
+                raise CalibrationError(f"runs {first.label!r} and {p.label!r} share their shapes but not their channels' "
+                                       "sampling; fit them in separate calls or resample one.")
+        model = _stack([p.model for p in preps]) if len(preps) > 1 else preps[0].model
+        loads = [ld for _, _, ld in members]
+        load = None if loads[0] is None else jax.tree.map(lambda *x: jnp.stack(x), *loads)
+        W = self._total_weight
+        kinds = [k for k, _ in self.losses]
+        R = len(preps)
+        t, y, a, spec_end, spec_ref, spec_a, spec_cfg, stat_ref, stat_a = ([] for _ in range(9))
+        for chans in streams:
+            t.append(jnp.asarray(np.stack([p.t[chans[0]] for p in preps])))
+            y.append(jnp.asarray(np.stack([[p.y[c] for c in chans] for p in preps])))
+            a.append(jnp.asarray(np.stack([[p.mask[c] * math.sqrt(p.weight[c] / (p.mask[c].sum() * W)) / p.scale[c]
+                                             for c in chans] for p in preps])))
+            stat_ref.append(jnp.asarray([[(p.y[c][p.mask[c]].mean(), p.y[c][p.mask[c]].std()) for c in chans] for p in preps]))
+            stat_a.append(jnp.asarray([[math.sqrt(p.weight[c] / (2 * W)) / p.scale[c] for c in chans] for p in preps]))
+            cfg, ends, ref, sa = self._spectral(preps, chans, W) if "spectral" in kinds else ((4, 4, 1, 1.0), np.zeros((R, len(chans)), int),
+                                                                                              np.zeros((R, len(chans), 1)), np.zeros((R, len(chans))))
+            spec_cfg.append(cfg)
+            spec_end.append(jnp.asarray(ends, dtype=jnp.int32))
+            spec_ref.append(jnp.asarray(ref))
+            spec_a.append(jnp.asarray(sa))
+        grid_n = int(math.floor(first.duration * self.grid_rate + 1e-9)) + 1
+        index = {c: i for i, c in enumerate(names)}
+        group = Group(model=model, load=load, q0=jnp.asarray(np.stack([p.q0 for p in preps])), t=tuple(t), y=tuple(y), a=tuple(a),
+                      spec_end=tuple(spec_end), spec_ref=tuple(spec_ref), spec_a=tuple(spec_a), stat_ref=tuple(stat_ref),
+                      stat_a=tuple(stat_a), channels=tuple(names),
+                      streams=tuple(tuple(index[c] for c in chans) for chans in streams), params=tuple(self.parameters),
+                      losses=self.losses, duration=float((grid_n - 1) / self.grid_rate), grid_n=grid_n,
+                      grid_dt=1.0 / self.grid_rate, spec_cfg=tuple(spec_cfg), settings=self.settings)
+        # Residual blocks (for the uncertainty): one per (loss, channel, run); -1 marks masked rows.
+        blocks = []
+        run_ids = [k for k, _, _ in members]
+        for li, (kind, _) in enumerate(self.losses):
+            for s, chans in enumerate(streams):
+                ids = np.array([[(li * len(self._all_channels) + self._all_channels.index(c)) * self.n_runs + run_ids[j]
+                                 for c in chans] for j in range(R)])
+                if kind == "time":
+                    mask = np.stack([[p.mask[c] for c in chans] for p in preps])
+                    blocks.append(np.where(mask, ids[..., None], -1).ravel())
+                elif kind == "spectral":
+                    blocks.append(np.repeat(ids[..., None], spec_cfg[s][2], axis=-1).ravel())
+                else:
+                    blocks.append(np.repeat(ids[..., None], 2, axis=-1).ravel())
+        return group, np.concatenate(blocks).astype(int)
+
+    def _spectral(self, preps, chans, W):
+        """Spectral-loss configuration of one stream: (n_window, nperseg, n_bins, rate), ends, measured spectra, weights."""
+        ends, n_win, rate = [], None, None
+        for p in preps:
+            row = []
+            for c in chans:
+                idx = np.flatnonzero(p.mask[c])
+                dt = np.diff(p.t[c][idx[0]: idx[-1] + 1])
+                if idx.size != idx[-1] - idx[0] + 1 or np.ptp(dt) > 1e-6 * dt.mean():
+                    raise CalibrationError(f"run {p.label!r}: the spectral loss needs channel {c!r} uniformly sampled without "
+                                           "gaps in the window. Suggested solution: use loss='time', or narrow the window.")
+                row.append(int(idx[-1] + 1))
+                n_win = idx.size if n_win is None else min(n_win, idx.size)
+                rate = 1.0 / float(dt.mean())
+            ends.append(row)
+        nperseg = max(16, n_win // 4)
+        n_bins = max(1, min(nperseg // 2, int(self.max_frequency * nperseg / rate)))
+        ref = [[np.asarray(welch_amplitude(jnp.asarray(p.y[c][e - n_win: e]), nperseg, n_bins, rate)) for c, e in zip(chans, row)]
+               for p, row in zip(preps, ends)]
+        sa = [[math.sqrt(p.weight[c] / (n_bins * W)) / p.scale[c] for c in chans] for p in preps]
+        return (int(n_win), int(nperseg), int(n_bins), float(rate)), np.asarray(ends), np.asarray(ref), np.asarray(sa)
+
+    # ------------------------------------------------------------------ vector <-> values
+    @property
+    def n_runs(self) -> int:
+        return len(self.preps)
+
+    def split(self, x):
+        x = np.asarray(x, dtype=float)
+        p = len(self.parameters)
+        taus = x[p:] * TIME_OFFSET_SCALE if self.fit_time_offset else np.zeros(self.n_runs)
+        return x[:p], taus
+
+    def values(self, x) -> dict:
+        """{name: physical value [SI]} at ``x``."""
+        u, _ = self.split(x)
+        return {p.name: float(p.to_physical(u[k])) for k, p in enumerate(self.parameters)}
+
+    def time_offsets(self, x) -> dict:
+        """{run label: fitted time offset [s]} at ``x``."""
+        return dict(zip(self.labels, (float(v) for v in self.split(x)[1])))
+
+    def derivatives(self, x) -> np.ndarray:
+        """d(physical)/dx per entry of ``x`` (delta method for standard errors)."""
+        u, _ = self.split(x)
+        d = [p.derivative(float(u[k])) for k, p in enumerate(self.parameters)]
+        return np.array(d + ([TIME_OFFSET_SCALE] * self.n_runs if self.fit_time_offset else []))
+
+    # ------------------------------------------------------------------ evaluations
+    def _each(self, fn, x):
+        u, taus = self.split(x)
+        u = jnp.asarray(u)
+        outs = []
+        for group, runs in zip(self.groups, self.group_runs):
+            outs.append(jax.block_until_ready(fn(u, jnp.asarray(taus[list(runs)]), group)))
+        return outs
+
+    @staticmethod
+    def _ok(result, *arrays) -> bool:
+        from ..sim import check_result, SimulationError
+
+        try:
+            check_result(result)
+        except SimulationError:
+            return False
+        return all(bool(np.all(np.isfinite(np.asarray(a)))) for a in arrays)
+
+    def _predictions(self, outs, index: int) -> dict:
+        pred = {}
+        for out, runs, group in zip(outs, self.group_runs, self.groups):
+            for j, k in enumerate(runs):
+                entry = pred.setdefault(self.labels[k], {})
+                for s, idx in enumerate(group.streams):
+                    values = np.asarray(out[index][s][j])
+                    for ci, c in enumerate(idx):
+                        name = group.channels[c]
+                        entry[name] = (self.preps[k].t[name], values[ci])
+        return pred
+
+    def forward(self, x, *, count: bool = True):
+        """(residual vector, predictions {run: {channel: (t, x)}}, ok) at ``x`` (ok False: a failed or non-finite solve)."""
+        t0 = time.perf_counter()
+        outs = self._each(group_forward, x)
+        if count:
+            self.counters.forward.append(time.perf_counter() - t0)
+        r = np.concatenate([np.asarray(o[0]) for o in outs])
+        ok = all(self._ok(o[2], o[0]) for o in outs)
+        return r, self._predictions(outs, 1), ok
+
+    def jacobian(self, x, *, count: bool = True):
+        """(residuals, Jacobian (n, len(x)), predictions, ok) at ``x``."""
+        t0 = time.perf_counter()
+        outs = self._each(group_jacobian, x)
+        if count:
+            self.counters.jacobian.append(time.perf_counter() - t0)
+        r = np.concatenate([np.asarray(o[0]) for o in outs])
+        ju = np.concatenate([np.asarray(o[1]) for o in outs])
+        ok = all(self._ok(o[4], o[0], o[1], o[2]) for o in outs)
+        if self.fit_time_offset:
+            jt = np.zeros((r.size, self.n_runs))
+            row = 0
+            for o, runs in zip(outs, self.group_runs):
+                n = np.asarray(o[0]).size
+                jt[row: row + n, list(runs)] = np.asarray(o[2]) * TIME_OFFSET_SCALE
+                row += n
+            ju = np.concatenate([ju, jt], axis=1)
+        return r, ju, self._predictions(outs, 3), ok
+
+    def value_and_gradient(self, x, *, count: bool = True):
+        """(loss = sum of squared residuals, gradient d loss/dx, ok) by reverse mode."""
+        t0 = time.perf_counter()
+        outs = self._each(group_value_and_grad, x)
+        if count:
+            self.counters.gradient.append(time.perf_counter() - t0)
+        value = float(sum(float(o[0]) for o in outs))
+        gu = sum(np.asarray(o[1]) for o in outs)
+        grad = [gu]
+        if self.fit_time_offset:
+            gt = np.zeros(self.n_runs)
+            for o, runs in zip(outs, self.group_runs):
+                gt[list(runs)] = np.asarray(o[2]) * TIME_OFFSET_SCALE
+            grad.append(gt)
+        ok = all(self._ok(o[3], o[0], o[1]) for o in outs)
+        return value, np.concatenate(grad), ok
+
+    def loss(self, x, *, count: bool = True) -> float:
+        """Sum of squared residuals at ``x`` (inf where the simulation fails)."""
+        r, _, ok = self.forward(x, count=count)
+        return float(r @ r) if ok else math.inf
+
+    def measure_costs(self, x) -> None:
+        """Make sure each kind of evaluation used has a timing after its first (compiling) call."""
+        kinds = [k for k in ("jacobian", "gradient") if getattr(self.counters, k)]
+        need = ["forward"] * max(0, 2 - len(self.counters.forward)) + [k for k in kinds if len(getattr(self.counters, k)) < 2]
+        for kind in need:
+            t0 = time.perf_counter()
+            {"forward": self.forward, "jacobian": self.jacobian, "gradient": self.value_and_gradient}[kind](x, count=False)
+            getattr(self.counters, kind).append(time.perf_counter() - t0)
+            self.counters.measurement += 1
+
+    def simulations(self, n_forward: int, n_jacobian: int, n_gradient: int) -> float:
+        """Forward-simulation equivalents (per run) of problem-level evaluations, at the measured costs."""
+        cj, cg = self.counters.cost("jacobian"), self.counters.cost("gradient")
+        if (n_jacobian and cj is None) or (n_gradient and cg is None):
+            return math.nan  # not measured (measure_cost=False)
+        return self.n_runs * (n_forward + (cj or 0.0) * n_jacobian + (cg or 0.0) * n_gradient)

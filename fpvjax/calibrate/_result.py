@@ -1,0 +1,122 @@
+"""The result of a calibration: values, uncertainty, path and cost."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+
+def _num(x):
+    x = float(x)
+    return x if math.isfinite(x) else None
+
+
+@dataclass
+class CalibrationResult:
+    """A finished calibration (SI units).
+
+    Attributes:
+        parameters: {name: fitted value}; initial: {name: start value}; units: {name: SI unit}.
+        std_errors: {name: standard error} (Gauss-Newton sandwich, see :mod:`._uncertainty`).
+        correlation: (p, p) correlation of the fitted parameters, in the order of ``names``.
+        names: fitted parameter names.
+        time_offsets, time_offset_std_errors: {run label: offset [s]} (empty when not fitted).
+        loss_initial, loss_final: sum of squared residuals at the start and at the optimum.
+        loss_history: loss after each iteration (index 0: the start).
+        history: per iteration {iteration, loss, parameters, simulations, counts} (simulation-equivalents
+            and the counts of forwards, Jacobians and gradients, cumulative).
+        iterations: accepted iterations; converged, stop_reason: how it ended.
+        n_forward, n_jacobian, n_gradient: problem-level evaluations of each kind (each simulates every run).
+        jacobian_cost, gradient_cost: measured cost of one Jacobian / reverse gradient in forward evaluations.
+        n_simulations: forward-simulation equivalents of the whole fit (per run, at the measured costs).
+        n_runs: runs fitted; method; warnings: identifiability and other warnings; condition_number:
+            of the scaled Gauss-Newton Hessian; wall_s: wall time [s] including compilation.
+        runs: per run {label, case, channels, window_s, excluded_channels}.
+        predictions_initial, predictions_final: {run: {channel: (t, x)}} model values at the
+            measured times (for overlays; not in :meth:`to_dict`).
+        measured: {run label: the measured Run}; problem: the :class:`CalibrationProblem` (not in :meth:`to_dict`).
+    """
+
+    names: list
+    parameters: dict
+    initial: dict
+    units: dict
+    std_errors: dict
+    correlation: np.ndarray
+    time_offsets: dict
+    time_offset_std_errors: dict
+    loss_initial: float
+    loss_final: float
+    loss_history: list
+    history: list
+    iterations: int
+    converged: bool
+    stop_reason: str
+    n_forward: int
+    n_jacobian: int
+    n_gradient: int
+    jacobian_cost: float | None
+    gradient_cost: float | None
+    n_simulations: float
+    n_runs: int
+    method: str
+    warnings: list
+    condition_number: float
+    wall_s: float
+    runs: list
+    losses: tuple = ()
+    predictions_initial: dict = field(default_factory=dict, repr=False)
+    predictions_final: dict = field(default_factory=dict, repr=False)
+    measured: dict = field(default_factory=dict, repr=False)
+    problem: object = field(default=None, repr=False)
+
+    def to_dict(self) -> dict:
+        """Plain JSON-able dict (the ``fpvjax calibrate --json`` object)."""
+        return {
+            "parameters": {n: {"value": _num(self.parameters[n]), "std_error": _num(self.std_errors[n]),
+                               "initial": _num(self.initial[n]), "unit": self.units[n]} for n in self.names},
+            "loss": {"initial": _num(self.loss_initial), "final": _num(self.loss_final),
+                     "kinds": {k: w for k, w in self.losses}, "history": [_num(v) for v in self.loss_history]},
+            "iterations": int(self.iterations),
+            "simulations": _num(self.n_simulations),
+            "simulation_counts": {"runs": self.n_runs, "forward": self.n_forward, "jacobian": self.n_jacobian,
+                                  "gradient": self.n_gradient, "jacobian_cost_forwards": _num(self.jacobian_cost or math.nan),
+                                  "gradient_cost_forwards": _num(self.gradient_cost or math.nan)},
+            "time_offsets_s": {k: {"value": _num(v), "std_error": _num(self.time_offset_std_errors.get(k, math.nan))}
+                               for k, v in self.time_offsets.items()},
+            "correlation": {"names": list(self.names),
+                            "matrix": [[_num(v) for v in row] for row in np.asarray(self.correlation)]},
+            "converged": bool(self.converged),
+            "stop_reason": self.stop_reason,
+            "method": self.method,
+            "condition_number": _num(self.condition_number),
+            "warnings": list(self.warnings),
+            "wall_s": _num(self.wall_s),
+            "runs": self.runs,
+            "history": [{"iteration": h["iteration"], "loss": _num(h["loss"]), "simulations": _num(h["simulations"]),
+                         "counts": h["counts"], "parameters": {k: _num(v) for k, v in h["parameters"].items()}}
+                        for h in self.history],
+        }
+
+    def table(self, truth: dict | None = None) -> str:
+        """A text table of the fit (with a truth column and errors when ``truth`` is given)."""
+        head = f"{'parameter':32s} {'unit':12s} {'initial':>11s} {'fitted':>11s} {'std error':>10s}"
+        if truth:
+            head += f" {'truth':>11s} {'error':>8s} {'|err|/se':>8s}"
+        lines = [head]
+        for n in self.names:
+            v, se = self.parameters[n], self.std_errors[n]
+            line = f"{n:32s} {self.units[n]:12s} {self.initial[n]:11.5g} {v:11.5g} {se:10.3g}"
+            if truth and n in truth:
+                err = (v - truth[n]) / truth[n] if truth[n] else math.nan
+                line += f" {truth[n]:11.5g} {100 * err:7.2f}% {abs(v - truth[n]) / se if se > 0 else math.nan:8.2f}"
+            lines.append(line)
+        for k, v in self.time_offsets.items():
+            lines.append(f"{'time offset ' + k:32s} {'s':12s} {0.0:11.5g} {v:11.5g} {self.time_offset_std_errors.get(k, math.nan):10.3g}")
+        lines.append(f"loss {self.loss_initial:.6g} -> {self.loss_final:.6g} in {self.iterations} iterations ({self.stop_reason}); "
+                     f"{self.n_simulations:.1f} simulation-equivalents over {self.n_runs} run(s) "
+                     f"(Jacobian = {self.jacobian_cost or math.nan:.2f} forwards); {self.wall_s:.1f} s")
+        lines += [f"warning: {w}" for w in self.warnings]
+        return "\n".join(lines)

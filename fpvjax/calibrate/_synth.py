@@ -1,0 +1,233 @@
+r"""Synthetic experiments: simulate a "true" model, then degrade the record as a tank does.
+
+:func:`synthesize` runs a load case on a truth model (the array's model with chosen
+parameters, optionally with hidden extra force elements the calibration model
+lacks), samples it as the reference tank did and degrades it:
+
+* **sampling**: motions and the wave probe at ``motion_rate`` (120 Hz), tensions at
+  ``tension_rate`` (50 Hz), each on its own time axis starting at 0;
+* **time offset**: the response channels (motions, tensions) lag the wave channel by
+  ``time_offset`` :math:`\tau` [s]: the sample recorded at time :math:`t_k` holds the
+  response at :math:`t_k - \tau` (before the start the floats are at rest, or held at
+  their decay offset);
+* **sensor noise**: independent Gaussian noise on every channel with standard deviation
+  ``noise_frac`` times that channel's clean standard deviation over the record;
+* **load-cell resolution**: tension channels are rounded to multiples of
+  ``tension_resolution`` [N] after the noise, so the record steps between levels as
+  the tank's did.
+
+The run records its truth in its attributes: ``source`` (a sentence) and ``truth``
+(the values of every named model parameter, the noise, the seed, the offset, the
+resolution, the rates, the hidden elements), so a synthetic file documents the model
+it was made from.
+"""
+
+from __future__ import annotations
+
+import math
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ..array import DOF_NAMES, ArrayDefinition, default_array
+from ..cases import DECAY_DAMPING, LoadCase, load_case
+from ..io import Run
+
+#: Default load-cell resolution [N]: 0.1 mN (a 16-bit converter over +-3.3 N), a quarter of the
+#: smallest rope tension spread of the reference cases (0.4 mN in WR3): the rope records step
+#: between levels.  A coarser 0.2 mN, with 5 % noise too small to dither it, biased a fitted
+#: surge damping by about one standard error (+0.17 %, 5 seeds); 0.1 mN did not.
+DEFAULT_TENSION_RESOLUTION = 1.0e-4
+#: When ``time_offset`` is None it is drawn uniformly from +-MAX_RANDOM_OFFSET [s] (seeded).
+MAX_RANDOM_OFFSET = 0.02
+
+
+class SynthesisError(ValueError):
+    """Bad input to :func:`synthesize`."""
+
+
+def decay_case(name: str = "DECAY", *, duration: float = 20.0, quadratic_surge_damping: float = DECAY_DAMPING) -> LoadCase:
+    """A moored free-decay case (calm water) with the reference study's decay damping [N/(m/s)^2]."""
+    return LoadCase(name, "decay", duration=duration, quadratic_surge_damping=quadratic_surge_damping)
+
+
+def offset_array(offset, n_bodies: int) -> np.ndarray:
+    """``{"surge": 0.3}`` (every float displaced alike, m or rad) or an (nbody, 6) array -> (nbody, 6)."""
+    if offset is None:
+        return np.zeros((n_bodies, 6))
+    if isinstance(offset, dict):
+        out = np.zeros((n_bodies, 6))
+        for dof, value in offset.items():
+            if dof not in DOF_NAMES:
+                raise SynthesisError(f"initial_offset: unknown DOF {dof!r}; use one of {DOF_NAMES}.")
+            if not math.isfinite(float(value)):
+                raise SynthesisError(f"initial_offset[{dof!r}] must be finite, got {value!r}.")
+            out[:, DOF_NAMES.index(dof)] = float(value)
+        return out
+    arr = np.asarray(offset, dtype=float)
+    if arr.shape != (n_bodies, 6) or not np.all(np.isfinite(arr)):
+        raise SynthesisError(f"initial_offset must be a dict DOF -> value or a finite ({n_bodies}, 6) array, got shape {arr.shape}.")
+    return arr
+
+
+@eqx.filter_jit
+def _truth_channels(model, load, t_motion, t_tension, duration, q0):
+    from ..sim import channels
+
+    return channels(model, load, t_motion, t_tension, duration=duration, q0=q0)
+
+
+def _sample_times(duration: float, rate: float) -> np.ndarray:
+    return np.arange(int(math.floor(duration * rate + 1e-9)) + 1) / rate
+
+
+def _margin(offset: float) -> float:
+    """Simulated time beyond the record [s]: a multiple of 50 ms covering the lag, so that runs of one
+    length share their compiled solve whatever their (small) offsets."""
+    return 0.05 * max(1, math.ceil(abs(offset) / 0.05 - 1e-9))
+
+
+def _check(name, value, *, positive=False, allow_none=False):
+    if value is None and allow_none:
+        return
+    ok = isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+    if not ok or (positive and value <= 0) or (not positive and value < 0):
+        sign = "> 0" if positive else ">= 0"
+        raise SynthesisError(f"{name} must be a finite number {sign}, got {value!r}.")
+
+
+def synthesize(
+    case: LoadCase | str,
+    *,
+    params: dict | None = None,
+    noise_frac: float = 0.05,
+    seed: int = 0,
+    tension_resolution: float = DEFAULT_TENSION_RESOLUTION,
+    time_offset: float | None = None,
+    motion_rate: float = 120.0,
+    tension_rate: float = 50.0,
+    array: ArrayDefinition | None = None,
+    duration: float | None = None,
+    initial_offset=None,
+    model=None,
+    effects: tuple = (),
+    db=None,
+    mooring: str = "quasi-static",
+) -> Run:
+    """A synthetic tank run of ``case``: the truth simulated, sampled and degraded (see the module doc).
+
+    Args:
+        case: a load case or its name (``WR3``; :func:`decay_case` for a free decay).
+        params: true parameter values by name (SI), on top of the case's reference damping.
+        noise_frac: sensor noise standard deviation as a fraction of each channel's spread (0: none).
+        seed: seed of the noise (and of a random ``time_offset``).
+        tension_resolution: load-cell step [N] (0: no quantisation).
+        time_offset: lag of the response channels behind the wave channel [s]; None draws one
+            uniformly from +-``MAX_RANDOM_OFFSET`` with ``seed``.
+        motion_rate, tension_rate: sampling rates [Hz].
+        array: the array (default the reference 3x2).
+        duration: record length [s] (default the case's).
+        initial_offset: decay runs: the release offset, ``{"surge": 0.3}`` (every float, m/rad)
+            or an (nbody, 6) array, from the static position.
+        model: a ready truth model (replaces the assembly from ``array``; ``params`` still apply).
+        effects: extra force elements added to the truth model only (hidden physics for the
+            discrepancy workflow); their names are recorded in the truth.
+        db: hydro database (default loaded for ``array``).
+        mooring: mooring model of the assembled truth (``quasi-static``, ``lumped``, ``auto``).
+    Returns:
+        a :class:`fpvjax.io.Run` in the measured-run format with attributes ``source`` and ``truth``.
+    Raises:
+        SynthesisError: bad numbers or a decay case without an offset.
+        fpvjax.sim.SimulationError: the truth simulation failed.
+    """
+    from ..hydro import load_database
+    from ..model import model_parameters, set_parameters
+    from ..sim import case_model, check_result, default_max_steps, force_elements
+    from ..waves import wave_load
+
+    case = load_case(case)
+    array = array or default_array()
+    for name, value, positive in (("noise_frac", noise_frac, False), ("tension_resolution", tension_resolution, False),
+                                  ("motion_rate", motion_rate, True), ("tension_rate", tension_rate, True)):
+        _check(name, value, positive=positive)
+    _check("duration", duration, positive=True, allow_none=True)
+    if time_offset is not None and not (isinstance(time_offset, (int, float)) and math.isfinite(time_offset)):
+        raise SynthesisError(f"time_offset must be a finite number of seconds (or None for a random one), got {time_offset!r}.")
+    if not isinstance(seed, (int, np.integer)) or isinstance(seed, bool):
+        raise SynthesisError(f"seed must be an integer, got {seed!r}.")
+    if case.kind == "decay" and initial_offset is None:
+        raise SynthesisError(f"case {case.name!r} is a free decay: give initial_offset (e.g. {{'surge': 0.3}} for 300 mm).")
+    duration = float(case.duration if duration is None else duration)
+    rng = np.random.default_rng(int(seed))
+    offset = float(rng.uniform(-MAX_RANDOM_OFFSET, MAX_RANDOM_OFFSET)) if time_offset is None else float(time_offset)
+    if abs(offset) >= 0.5 * duration:
+        raise SynthesisError(f"time_offset {offset} s is not small against the record ({duration} s).")
+
+    values = {**case.parameters(), **(params or {})}
+    if model is None:
+        db = db if db is not None else load_database(array)
+        elements = force_elements(array, mooring=mooring) + tuple(effects)
+        model, db = case_model(array, case, params=params, db=db, forces=elements)
+    else:
+        db = db if db is not None else (load_database(array) if case.is_wave else None)
+        model = set_parameters(model.with_forces(*effects) if effects else model, values)
+    q0 = offset_array(initial_offset, model.n_bodies)
+
+    t_motion, t_tension = _sample_times(duration, motion_rate), _sample_times(duration, tension_rate)
+    # Record sample t_k holds the response at t_k - offset; before the start the floats rest (or are
+    # held at the decay offset), which is the state at time 0: repeated save times 0 give exactly that.
+    sim_m, sim_t = np.maximum(t_motion - offset, 0.0), np.maximum(t_tension - offset, 0.0)
+    sim_duration = duration + _margin(offset)
+    load = wave_load(case.wave(), db, duration=sim_duration + 1.0) if case.is_wave else None
+    out, result = _truth_channels(model, load, jnp.asarray(sim_m), jnp.asarray(sim_t), sim_duration, jnp.asarray(q0))
+    out = {k: np.asarray(v) for k, v in out.items()}
+    check_result(result, max_steps=default_max_steps(sim_duration), values=out)
+
+    channels, channel_attrs = {}, {}
+    for name, x in out.items():
+        if name.startswith("body"):
+            channels[name] = (t_motion, x)
+    for name in sorted((n for n in out if n.endswith("_tension")), key=lambda n: (n[:4] != "line", int(n[4:-8]))):
+        channels[name] = (t_tension, out[name])
+    if load is not None:
+        channels["wave_elevation"] = (t_motion, np.asarray(jax.vmap(load.elevation)(jnp.asarray(t_motion))))
+        channel_attrs["wave_elevation"] = {"x": 0.0, "y": 0.0}
+
+    degraded = {}
+    for name, (t, x) in channels.items():
+        spread = float(np.std(x))
+        y = x + noise_frac * spread * rng.standard_normal(x.size) if noise_frac > 0 else x.copy()
+        if name.endswith("_tension") and tension_resolution > 0:
+            y = tension_resolution * np.round(y / tension_resolution)
+        degraded[name] = (t, y)
+
+    named = model_parameters(model)
+    truth = {
+        "parameters": {n: float(p.get(model)) for n, p in named.items()},
+        "set_parameters": {k: float(v) for k, v in values.items()},
+        "noise_frac": float(noise_frac),
+        "seed": int(seed),
+        "time_offset_s": offset,
+        "tension_resolution_N": float(tension_resolution),
+        "motion_rate_hz": float(motion_rate),
+        "tension_rate_hz": float(tension_rate),
+        "initial_offset": q0.tolist() if case.kind == "decay" else None,
+        "hidden_elements": [e.name for e in effects],
+        "force_elements": [e.name for e in model.forces],
+        "n_bodies": int(model.n_bodies),
+        "mooring": mooring,
+    }
+    set_text = ", ".join(f"{k} = {v:.6g}" for k, v in values.items()) or "defaults"
+    source = (f"synthetic: fpvjax synthesize of {case.name} on {array.name} ({set_text}; elements "
+              f"{', '.join(truth['force_elements']) or 'none'}); noise {noise_frac:g} of spread, seed {seed}, "
+              f"response lag {offset:.6g} s, tension resolution {tension_resolution:g} N")
+    attrs = {"case": case.name, "kind": case.kind, "scale": 1.0, "array": array.name, "duration_s": duration,
+             "source": source, "truth": truth}
+    if case.is_wave:
+        attrs.update(wave_height=case.wave_height, wave_period=case.wave_period, heading=case.heading_deg)
+    if case.kind == "decay":
+        # The experimenter knows the release offset; it is part of the record, not only of the truth.
+        attrs["initial_offset"] = q0.tolist()
+    return Run(channels=degraded, attrs=attrs, channel_attrs=channel_attrs)

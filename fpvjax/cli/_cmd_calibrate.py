@@ -1,0 +1,92 @@
+"""``fpvjax calibrate``: fit named parameters to measured runs; values, standard errors, loss, cost."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+from ._common import CliError, array_from, emit, parse_params, split_assignment
+
+
+def register(sub):
+    from ..calibrate import LOSSES, METHODS
+
+    p = sub.add_parser("calibrate", help="fit model parameters to measured runs (gradient-based, with standard errors)")
+    p.add_argument("--measured", nargs="+", required=True, metavar="RUN", help="measured-run files (.nc or .csv); one parameter set for all")
+    p.add_argument("--fit", action="append", required=True, metavar="NAME", help="parameter to fit (`fpvjax params` lists them); repeatable")
+    p.add_argument("--initial", action="append", default=[], metavar="NAME=VALUE", help="start value of a fitted parameter (unit allowed)")
+    p.add_argument("--param", action="append", default=[], metavar="NAME=VALUE", help="fixed value of another parameter")
+    p.add_argument("--bounds", action="append", default=[], metavar="NAME=LO:HI", help="bounds of a fitted parameter (units allowed)")
+    p.add_argument("--channels", help="comma-separated channel names or glob patterns to fit (default: all the model produces)")
+    p.add_argument("--weight", action="append", default=[], metavar="PATTERN=W", help="channel weight (glob pattern), default 1")
+    p.add_argument("--loss", choices=LOSSES, default="time", help="time (default), spectral or statistics")
+    p.add_argument("--method", choices=METHODS, default="lm", help="optimiser (default lm: Levenberg-Marquardt)")
+    p.add_argument("--max-iterations", type=int, help="iteration limit")
+    p.add_argument("--t-start", type=float, help="start of the fitted window [s] (default: the case's steady window)")
+    p.add_argument("--no-time-offset", action="store_true", help="do not fit a time offset per run")
+    p.add_argument("--array", help="array definition TOML (default: the reference 3x2)")
+    p.add_argument("--cases", help="TOML file with extra [[case]] definitions")
+    p.add_argument("--mooring", choices=("quasi-static", "lumped", "auto"), default="quasi-static")
+    p.add_argument("--report", metavar="DIR", help="write calibration.json and plots (overlays, loss history) into DIR")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=run)
+
+
+def _bounds(model, assignments) -> dict:
+    from ..model import model_parameters, parse_quantity
+
+    table = model_parameters(model)
+    out = {}
+    for text in assignments:
+        name, value = split_assignment(text, "--bounds")
+        if name not in table:
+            raise CliError(f"--bounds: unknown parameter {name!r}. Suggested solution: run `fpvjax params` for the list.")
+        if value.count(":") != 1:
+            raise CliError(f"--bounds {text!r}: write NAME=LOWER:UPPER, e.g. {name}=1:10.")
+        lo, hi = value.split(":")
+        out[name] = (parse_quantity(lo, table[name].unit, f"--bounds {name}"), parse_quantity(hi, table[name].unit, f"--bounds {name}"))
+    return out
+
+
+def _weights(assignments) -> dict:
+    out = {}
+    for text in assignments:
+        pattern, value = split_assignment(text, "--weight")
+        try:
+            out[pattern] = float(value)
+        except ValueError:
+            raise CliError(f"--weight {text!r}: the weight must be a number.") from None
+    return out
+
+
+def run(args):
+    from ..calibrate import calibrate
+    from ..calibrate._report import write_report
+    from ..sim import case_model
+
+    paths = [Path(m) for m in args.measured]
+    for path in paths:
+        if not path.is_file():
+            raise CliError(f"--measured {str(path)!r} does not exist (or is not a file).")
+    if args.max_iterations is not None and args.max_iterations < 1:
+        raise CliError(f"--max-iterations must be >= 1, got {args.max_iterations}.")
+    if args.t_start is not None and not (math.isfinite(args.t_start) and args.t_start >= 0):
+        raise CliError(f"--t-start must be a number of seconds >= 0, got {args.t_start}.")
+    report = Path(args.report) if args.report else None
+    if report is not None and ((report.exists() and not report.is_dir()) or not report.parent.exists()):
+        raise CliError(f"--report {args.report!r}: give a folder (new or existing) whose parent exists.")
+    array = array_from(args.array)
+    model, db = case_model(array, None, mooring=args.mooring)
+    initial = parse_params(model, args.initial, "--initial")
+    fixed = parse_params(model, args.param)
+    bounds = _bounds(model, args.bounds)
+    options = {"max_iterations": args.max_iterations} if args.max_iterations else {}
+    channels = [c.strip() for c in args.channels.split(",") if c.strip()] if args.channels else None
+    result = calibrate(paths, args.fit, method=args.method, progress=not args.json, model=model, db=db, params=fixed,
+                       initial=initial, bounds=bounds, channels=channels, weights=_weights(args.weight), loss=args.loss,
+                       t_start=args.t_start, fit_time_offset=not args.no_time_offset, cases_file=args.cases, **options)
+    out = result.to_dict()
+    if report is not None:
+        written = write_report(result, report)
+        out["report"] = {"json": str(written["json"]), "plots": [str(p) for p in written["plots"]]}
+    emit(out, args.json, result.table())

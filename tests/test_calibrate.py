@@ -1,0 +1,279 @@
+"""Calibration by autodiff: synthetic runs, recovery of known parameters, uncertainty, gradients, errors, CLI.
+
+All runs are 6 s of WR3 (or WR2/WR5) on the reference 3x2 with quasi-static lines, so
+the compiled solves are shared between tests (same shapes).
+"""
+
+import json
+import logging
+
+import numpy as np
+import pytest
+
+from fpvjax.calibrate import (
+    DEFAULT_TENSION_RESOLUTION,
+    CalibrationError,
+    CalibrationProblem,
+    SynthesisError,
+    calibrate,
+    synthesize,
+)
+from fpvjax.calibrate._uncertainty import covariance
+from fpvjax.cli._main import main
+
+DURATION = 6.0
+FOUR = ["damping.quadratic.surge", "ropes.straight.stiffness", "ropes.diagonal.stiffness", "mooring.spring_stiffness"]
+# Truth off the nominal model (4.5-5, 183, 130, 0.95); start 2.5x above the truth (benchmarks/calibration.py
+# starts from a harder point, the rope stiffness ratio off too).
+TRUTH = {"damping.quadratic.surge": 3.2, "ropes.straight.stiffness": 160.0, "ropes.diagonal.stiffness": 115.0,
+         "mooring.spring_stiffness": 1.1}
+START = {name: 2.5 * value for name, value in TRUTH.items()}
+OFFSET = 0.013
+
+
+@pytest.fixture(scope="module")
+def clean_run():
+    return synthesize("WR3", params=TRUTH, duration=DURATION, noise_frac=0.0, tension_resolution=0.0, time_offset=0.0)
+
+
+@pytest.fixture(scope="module")
+def noisy_run():
+    return synthesize("WR3", params=TRUTH, duration=DURATION, noise_frac=0.05, seed=7,
+                      tension_resolution=DEFAULT_TENSION_RESOLUTION, time_offset=OFFSET)
+
+
+# ---------------------------------------------------------------- synthetic experiments
+def test_synthetic_run_is_degraded_as_specified(clean_run, noisy_run):
+    shifted = synthesize("WR3", params=TRUTH, duration=DURATION, noise_frac=0.0, tension_resolution=0.0, time_offset=OFFSET)
+    t, x0 = clean_run.channel("body1_surge")
+    tt, _ = clean_run.channel("rope1_tension")
+    assert np.allclose(np.diff(t), 1 / 120) and np.allclose(np.diff(tt), 1 / 50)
+    # the response lags the wave by the offset; the wave channel does not move
+    lagged = np.interp(t - OFFSET, t, x0)
+    inside = t > 1.0
+    assert np.max(np.abs(shifted.channel("body1_surge")[1][inside] - lagged[inside])) < 0.01 * np.max(np.abs(x0))
+    assert np.array_equal(shifted.channel("wave_elevation")[1], clean_run.channel("wave_elevation")[1])
+    # noise: 5 % of each channel's spread (1200 samples: the sample std is within 10 %)
+    noise = noisy_run.channel("body3_heave")[1] - np.interp(t - OFFSET, t, clean_run.channel("body3_heave")[1])
+    assert np.std(noise[inside]) == pytest.approx(0.05 * np.std(clean_run.channel("body3_heave")[1]), rel=0.1)
+    # load cell: every tension sits on the resolution's lattice
+    for name in ("rope1_tension", "line3_tension"):
+        levels = noisy_run.channel(name)[1] / DEFAULT_TENSION_RESOLUTION
+        assert np.max(np.abs(levels - np.round(levels))) < 1e-6
+    truth = noisy_run.attrs["truth"]
+    assert truth["parameters"]["ropes.straight.stiffness"] == pytest.approx(160.0)
+    assert truth["time_offset_s"] == OFFSET and truth["seed"] == 7 and truth["noise_frac"] == 0.05
+    assert noisy_run.attrs["source"].startswith("synthetic:")
+
+
+def test_synthesize_refuses_bad_input():
+    with pytest.raises(SynthesisError, match="noise_frac must be a finite number >= 0"):
+        synthesize("WR3", noise_frac=-0.1, duration=DURATION)
+    with pytest.raises(SynthesisError, match="give initial_offset"):
+        from fpvjax.calibrate import decay_case
+
+        synthesize(decay_case(duration=DURATION))
+
+
+# ---------------------------------------------------------------- recovery
+def test_noise_free_run_recovers_four_parameters_within_1_percent(clean_run):
+    result = calibrate(clean_run, FOUR, initial=START, measure_cost=False)
+    for name, value in TRUTH.items():
+        assert result.parameters[name] == pytest.approx(value, rel=0.01), name
+    assert abs(result.time_offsets["WR3"]) < 1e-4
+    assert result.loss_final < 1e-6 * result.loss_initial
+    assert result.converged and result.loss_history[0] == result.loss_initial
+
+
+def test_degraded_run_recovers_within_10_percent_and_3_standard_errors(noisy_run):
+    result = calibrate(noisy_run, FOUR, initial=START, measure_cost=False)
+    for name, value in TRUTH.items():
+        fitted, se = result.parameters[name], result.std_errors[name]
+        assert fitted == pytest.approx(value, rel=0.10), name
+        assert abs(fitted - value) < 3 * se, (name, fitted, se)
+    tau, tau_se = result.time_offsets["WR3"], result.time_offset_std_errors["WR3"]
+    assert abs(tau - OFFSET) < max(3 * tau_se, 2e-4)
+    # the normalised misfit sits at the noise floor (5 % noise: 0.0025 of the spread squared, or less
+    # where the window's spread exceeds the record's)
+    assert 0.0005 < result.loss_final < 0.0035
+    c = result.correlation
+    assert np.allclose(c, c.T) and np.allclose(np.diag(c), 1.0)
+
+
+def test_joint_fit_over_three_cases_recovers_one_shared_damping():
+    runs = [synthesize(case, params={"damping.quadratic.surge": 3.2}, duration=DURATION, seed=k)
+            for k, case in enumerate(("WR2", "WR3", "WR5"))]
+    problem = CalibrationProblem(runs, ["damping.quadratic.surge"], initial={"damping.quadratic.surge": 9.0})
+    assert [g.n_runs for g in problem.groups] == [3]  # one batched (vmap) solve for the three cases
+    result = calibrate(runs, ["damping.quadratic.surge"], problem=problem, measure_cost=False)
+    value, se = result.parameters["damping.quadratic.surge"], result.std_errors["damping.quadratic.surge"]
+    assert value == pytest.approx(3.2, rel=0.02) and abs(value - 3.2) < 3 * se
+    for run in runs:  # each run's own lag
+        label = run.attrs["case"]
+        assert result.time_offsets[label] == pytest.approx(run.attrs["truth"]["time_offset_s"], abs=1e-3)
+
+
+def test_runs_of_different_lengths_are_summed_in_separate_groups(clean_run):
+    short = clean_run.window(0.0, 4.0)
+    problem = CalibrationProblem([clean_run, short, clean_run], ["damping.quadratic.surge"])
+    assert sorted(g.n_runs for g in problem.groups) == [1, 2] and problem.labels == ["WR3#1", "WR3#2", "WR3#3"]
+    assert problem.block_id.size == sum(
+        sum(int(np.asarray(a).size) for a in g.a) for g in problem.groups)
+
+
+# ---------------------------------------------------------------- gradient and uncertainty
+def test_gradient_of_the_loss_matches_central_differences(noisy_run):
+    problem = CalibrationProblem(noisy_run, FOUR, initial=START)
+    x = problem.x0 + np.array([-0.3, -0.4, 0.5, -0.2, 0.4])  # off the optimum, offset 4 ms
+    r, jac, _, ok = problem.jacobian(x)
+    assert ok
+    grad = 2.0 * jac.T @ r
+    # h = 3e-3 (0.3 % in a log-parameter, 30 us in the offset): truncation error ~h^2 = 1e-5; smaller steps
+    # meet the adaptive solver's step-selection noise (at h = 1e-4 the differences scatter by 1 %).
+    h = 3e-3
+    for k in (0, 2, 3, 4):  # surge damping, diagonal ropes, mooring spring, time offset
+        e = np.zeros_like(x)
+        e[k] = h
+        fd = (problem.loss(x + e) - problem.loss(x - e)) / (2 * h)
+        assert grad[k] == pytest.approx(fd, rel=1e-3), k
+
+
+def test_standard_errors_reduce_to_the_textbook_formula_for_linear_regression():
+    rng = np.random.default_rng(0)
+    x = np.linspace(0, 1, 400)
+    jac = np.stack([np.ones_like(x), x], axis=1)
+    r = 0.1 * rng.standard_normal(x.size)
+    r -= jac @ np.linalg.lstsq(jac, r, rcond=None)[0]  # residuals at the least-squares optimum
+    cov, corr, warnings, _ = covariance(jac, r, np.zeros(x.size, int), ["a", "b"])
+    textbook = (r @ r) / (x.size - 2) * np.linalg.inv(jac.T @ jac)
+    np.testing.assert_allclose(cov, textbook, rtol=1e-10)
+    assert corr[0, 1] == pytest.approx(textbook[0, 1] / np.sqrt(textbook[0, 0] * textbook[1, 1]))
+    assert warnings == []
+
+
+def test_unidentifiable_parameters_are_warned_about():
+    x = np.linspace(0, 1, 100)
+    jac = np.stack([x, x * (1 + 1e-6 * np.sin(40 * x)), np.zeros_like(x)], axis=1)
+    _, _, warnings, cond = covariance(jac, 0.01 * np.cos(7 * x), np.zeros(x.size, int), ["k1", "k2", "dead"])
+    text = " ".join(warnings)
+    assert "dead does not change any fitted channel" in text
+    assert "k1 and k2 are correlated" in text and "near-singular" in text and cond > 1e6
+
+
+# ---------------------------------------------------------------- bad input
+def test_unknown_parameter_name(clean_run):
+    with pytest.raises(CalibrationError, match=r"unknown parameter 'damping\.quadratc\.surge'.*fpvjax params"):
+        calibrate(clean_run, ["damping.quadratc.surge"])
+
+
+def test_run_without_the_channels_the_loss_needs(clean_run):
+    motions = clean_run.select([n for n in clean_run.names if n.startswith("body")])
+    with pytest.raises(CalibrationError, match=r"has no channel 'rope1_tension', which the loss needs"):
+        calibrate(motions, ["ropes.straight.stiffness"], channels=["rope1_tension"])
+
+
+def test_runs_of_a_different_array_are_refused(clean_run):
+    t, x = clean_run.channel("body1_surge")
+    seven = clean_run.with_channel("body7_surge", t, x)
+    with pytest.raises(CalibrationError, match="has 7 floats but the model has 6: it is a run of a different array"):
+        calibrate(seven, ["damping.quadratic.surge"])
+    t, x = clean_run.channel("rope1_tension")
+    more_ropes = clean_run.with_channel("rope19_tension", t, x)
+    with pytest.raises(CalibrationError, match=r"tension channels \['rope19_tension'\] that the model does not produce"):
+        calibrate(more_ropes, ["damping.quadratic.surge"])
+
+
+def test_run_with_an_unknown_case_and_no_wave(clean_run):
+    from fpvjax.io import Run
+
+    unknown = Run(dict(clean_run.channels), {"case": "TANK42", "kind": "irregular"})
+    with pytest.raises(CalibrationError, match="case 'TANK42' is unknown and no wave is given"):
+        calibrate(unknown, ["damping.quadratic.surge"])
+
+
+def test_bad_fit_options(clean_run):
+    with pytest.raises(CalibrationError, match="must be > 0"):
+        calibrate(clean_run, ["ropes.straight.stiffness"], initial={"ropes.straight.stiffness": -5.0})
+    with pytest.raises(CalibrationError, match="lower < start value < upper"):
+        calibrate(clean_run, ["ropes.straight.stiffness"], bounds={"ropes.straight.stiffness": (200.0, 300.0)})
+    with pytest.raises(CalibrationError, match="both fitted and fixed"):
+        calibrate(clean_run, ["ropes.straight.stiffness"], params={"ropes.straight.stiffness": 150.0})
+
+
+# ---------------------------------------------------------------- command line
+def _cli(capsys, *argv):
+    code = main(list(argv))
+    out = capsys.readouterr()
+    return code, out.out, out.err
+
+
+def test_cli_synth_and_calibrate_json(capsys, tmp_path):
+    path = tmp_path / "wr3.nc"
+    code, out, _ = _cli(capsys, "synth", "--case", "WR3", "--duration", str(DURATION), "--seed", "7",
+                        "--param", "damping.quadratic.surge=3.2e-6N/(mm/s)^2", "--out", str(path), "--json")
+    assert code == 0 and path.is_file()
+    made = json.loads(out)
+    assert made["truth"]["set_parameters"]["damping.quadratic.surge"] == pytest.approx(3.2)
+    argv = ["calibrate", "--measured", str(path), "--max-iterations", "4", "--json"] + [a for n in FOUR for a in ("--fit", n)]
+    code, out, _ = _cli(capsys, *argv)
+    assert code == 0
+    data = json.loads(out)  # the whole of stdout is one JSON object
+    assert set(FOUR) == set(data["parameters"])
+    for name in FOUR:
+        assert set(data["parameters"][name]) >= {"value", "std_error", "initial"}
+    assert data["parameters"]["damping.quadratic.surge"]["initial"] == pytest.approx(4.5)  # WR3's reference
+    assert data["parameters"]["damping.quadratic.surge"]["value"] == pytest.approx(3.2, rel=0.1)
+    assert data["loss"]["final"] < 0.25 * data["loss"]["initial"] and data["loss"]["final"] < 0.0035  # the noise floor
+    assert 1 <= data["iterations"] <= 4
+    # a Jacobian of four parameters costs more than one forward and less than 4 x (1 + 4) forwards
+    cost = data["simulation_counts"]["jacobian_cost_forwards"]
+    assert 1.0 < cost < 20.0
+    assert data["simulations"] == pytest.approx(cost * data["simulation_counts"]["jacobian"] + data["simulation_counts"]["forward"])
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["calibrate", "--measured", "RUN", "--fit", "damping.bogus", "--json"], "unknown parameter 'damping.bogus'"),
+    (["calibrate", "--measured", "/nonexistent.nc", "--fit", "damping.quadratic.surge", "--json"], "does not exist"),
+    (["synth", "--case", "WR3", "--noise-frac", "-1", "--out", "OUT", "--json"], "--noise-frac must be a finite number >= 0"),
+    (["synth", "--case", "WR77", "--out", "OUT", "--json"], "unknown load case 'WR77'"),
+    (["synth", "--case", "WR3", "--param", "ropes.straight.stiffness=-3", "--out", "OUT", "--json"], "must be > 0"),
+    (["synth", "--case", "WR3", "--out", "/nonexistent/dir/run.nc"], "does not exist"),
+])
+def test_cli_bad_input_exits_2_without_output(capsys, tmp_path, clean_run, argv, message):
+    from fpvjax.io import write_run
+
+    run_file = tmp_path / "run.nc"
+    write_run(clean_run, run_file)
+    out_file = tmp_path / "out.nc"
+    argv = [str(run_file) if a == "RUN" else str(out_file) if a == "OUT" else a for a in argv]
+    code, out, err = _cli(capsys, *argv)
+    assert code == 2 and out == "" and message in err
+    assert not out_file.exists() and sorted(p.name for p in tmp_path.iterdir()) == ["run.nc"]
+
+
+# ---------------------------------------------------------------- the main job (slow)
+@pytest.mark.slow
+def test_demo_recovers_the_shipped_truth(capsys):
+    code, out, _ = _cli(capsys, "demo", "--json")
+    assert code == 0
+    data = json.loads(out)
+    for name, truth in data["truth"].items():
+        p = data["parameters"][name]
+        assert p["value"] == pytest.approx(truth, rel=0.02) and abs(p["value"] - truth) < 3 * p["std_error"]
+
+
+@pytest.mark.slow
+def test_reverse_mode_gradient_equals_the_gauss_newton_gradient(noisy_run):
+    problem = CalibrationProblem(noisy_run, FOUR, initial=START)
+    r, jac, _, _ = problem.jacobian(problem.x0)
+    value, grad, ok = problem.value_and_gradient(problem.x0)
+    assert ok and value == pytest.approx(r @ r, rel=1e-10)
+    np.testing.assert_allclose(grad, 2.0 * jac.T @ r, rtol=1e-6, atol=1e-9 * np.max(np.abs(grad)))
+
+
+@pytest.mark.slow
+def test_spectral_loss_recovers_surge_damping(noisy_run, caplog):
+    with caplog.at_level(logging.INFO, logger="fpvjax.calibrate"):
+        result = calibrate(noisy_run, ["damping.quadratic.surge"], initial={"damping.quadratic.surge": 8.0},
+                           loss="spectral", fit_time_offset=False, channels=["body*_surge"], measure_cost=False)
+    assert result.parameters["damping.quadratic.surge"] == pytest.approx(3.2, rel=0.05)
