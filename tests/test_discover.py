@@ -159,6 +159,24 @@ def test_particle_velocity_is_airy_at_the_float_centre(array, db):
         assert np.max(np.abs(got[:, 1])) < 1e-15  # head seas: no sway velocity
 
 
+def test_synth_cli_hides_a_library_effect(tmp_path, capsys):
+    """``fpvjax synth --effect`` puts the effect into the truth and records it."""
+    from fpvjax.cli._main import main
+    from fpvjax.io import read_run
+
+    out = tmp_path / "run.nc"
+    argv = ["synth", "--case", "WR3", "--duration", "1.0", "--seed", "3", "--effect", "pulley_friction:friction_force=2mN",
+            "--effect", "cubic_mooring", "--out", str(out), "--json"]
+    assert main(argv) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["truth"]["hidden_elements"] == ["effect.pulley_friction", "effect.cubic_mooring"]
+    truth = read_run(out).attrs["truth"]["parameters"]
+    assert truth["effect.pulley_friction.friction_force"] == pytest.approx(2e-3)
+    assert truth["effect.cubic_mooring.cubic_stiffness"] == 0.0
+    assert main(["synth", "--case", "WR3", "--effect", "friction", "--out", str(out)]) == 2
+    assert "unknown effect 'friction'" in capsys.readouterr().err
+
+
 def test_water_absorption_sinks_a_wall_sided_float_by_f_times_draft(array, db):
     """The absorbed water's weight f m g sinks the box by f m g / C33 = f d; the mass grows by f m."""
     from fpvjax.sim import case_model, force_elements, static_solve
@@ -220,9 +238,10 @@ def _check_found(result, name, truth: dict, *, tol=0.15):
     return step, before, after
 
 
-#: Normalised RMS error of a perfect model on these runs: 5 % sensor noise on every channel, plus the
-#: load cell's rounding (0.2 mN steps) on tension channels whose spread is only a few steps.
-NOISE_FLOOR = 0.12
+#: Normalised RMS held-out error of the true model on these runs (measured: 0.062-0.074 over the hidden-effect
+#: scenarios once the effect is found and the residuals are white): 5 % sensor noise on every channel plus the
+#: load cell's rounding on tension channels whose spread is only a few 0.2 mN steps.
+NOISE_FLOOR = 0.075
 
 
 def test_discover_cli_finds_hidden_pulley_friction(db, tmp_path, capsys):
@@ -265,3 +284,119 @@ def test_no_hidden_effect_no_discovery(db):
     assert result.rejected is not None and result.rejected.effect == best.effect
     print(f"no effect: base held-out {result.base['heldout_error']:.4g}, best candidate {best.effect} "
           f"predicts {best.heldout_error:.4g}; white {result.final['residual_white']}")
+
+
+# ------------------------------------------------------------------------------- exhaustive (-m slow)
+#: Hidden effects and values: each leaves a residual several times the noise in 6 s records.
+HIDDEN = {
+    "drag_surge": {"drag_coefficient": 2.0},
+    "pulley_friction": {"friction_force": 2.0e-3},
+    "cubic_mooring": {"cubic_stiffness": 1.0e4},
+    "rope_slack": {"compression_fraction": 0.5},
+    "wave_height": {"gain": 0.1},
+    "absorption": {"mass_fraction": 0.15},
+}
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", list(HIDDEN))
+def test_each_hidden_effect_is_named_first(db, name):
+    from fpvjax.discover import discover
+
+    tr, ho = scenario({name: HIDDEN[name]}, db, seed=2)
+    result = discover(tr, ho, candidates=CANDIDATES, db=db)
+    step, before, after = _check_found(result, name, HIDDEN[name])
+    print(f"{name}: {step['parameters']}; held-out {before:.4g} -> {after:.4g}; later steps {result.effects[1:]}")
+
+
+@pytest.mark.slow
+def test_two_hidden_effects_are_both_found(db):
+    from fpvjax.discover import discover
+
+    hidden = {"drag_surge": HIDDEN["drag_surge"], "cubic_mooring": HIDDEN["cubic_mooring"]}
+    tr, ho = scenario(hidden, db, seed=3)
+    result = discover(tr, ho, candidates=CANDIDATES, db=db)
+    assert set(result.effects[:2]) == set(hidden), result.effects
+    values = result.final["parameters"]
+    for name, params in hidden.items():
+        for p, v in params.items():
+            got = values[f"effect.{name}.{p}"]["value"]
+            assert abs(got - v) <= 0.15 * abs(v), (name, got, v)
+    assert result.final["heldout_error"] <= 0.5 * result.base["heldout_error"]
+    print(f"two effects: {result.effects}, held-out {result.base['heldout_error']:.4g} -> {result.final['heldout_error']:.4g}")
+
+
+@pytest.mark.slow
+def test_no_false_discovery_in_ten_noise_seeds(db):
+    from fpvjax.discover import discover
+
+    false = []
+    for seed in range(10):
+        tr, ho = scenario({}, db, seed=100 + seed, train=TRAIN[:1])
+        result = discover(tr, ho, candidates=CANDIDATES, db=db)
+        false += result.effects
+    assert len(false) <= 1, false
+    print(f"false discoveries in 10 seeds: {false}")
+
+
+class SumFrequencySurge:
+    """Outside the library: a zero-mean second-order (sum-frequency, 2 omega) surge force
+    F = c rho A_wp u_x u_z per float, from the incident wave's particle velocities."""
+
+    @staticmethod
+    def make(coefficient: float):
+        from fpvjax.discover import WaveDrive
+        from fpvjax.model import ForceElement, Param
+
+        class _Force(ForceElement):
+            coefficient: jnp.ndarray
+            drive: WaveDrive | None = None
+
+            def __call__(self, t, q, v, state, model):
+                if self.drive is None:
+                    return jnp.zeros((model.n_bodies, 6)), None
+                u = self.drive.particle_velocity(t, model.n_bodies)
+                f = self.coefficient * model.rho * 0.0783 * 0.0483 * u[:, 0] * u[:, 2]
+                return jnp.zeros((model.n_bodies, 6)).at[:, 0].set(f), None
+
+            def parameters(self):
+                return [Param("coefficient", "-", "sum-frequency surge force", lambda e: e.coefficient, positive=False)]
+
+        return _Force(name="outside", coefficient=jnp.asarray(float(coefficient)))
+
+
+@pytest.mark.slow
+def test_effect_outside_the_library_is_not_claimed_and_the_learned_correction_helps(db):
+    from fpvjax.discover import discover
+
+    extra = SumFrequencySurge.make(0.3)
+    tr, ho = scenario({}, db, seed=4, train=TRAIN[1:], extra=extra)
+    result = discover(tr, ho, candidates=CANDIDATES, db=db, learned=True)
+    assert result.steps == [], result.effects  # no library effect claimed
+    sig = result.signature_before["per_family"]
+    assert max(f["bands"].get("2f", 0.0) for f in sig.values()) > 0.5  # the residual is at twice the wave frequency
+    learned = result.learned
+    assert learned is not None and learned["named"] is None
+    assert learned["heldout_error_after"] <= 0.75 * learned["heldout_error_before"], learned["summary"]
+    assert learned["library_r2"] < 0.8 and "not in the library" in learned["summary"]
+    print(learned["summary"])
+
+
+@pytest.mark.slow
+def test_reference_study_one_physical_model_beats_per_case_damping(db):
+    """Truth: viscous (Morison) surge drag and pulley friction, no fudge damping.  Per-case quadratic damping
+    fitted to each held-out case itself (an oracle) fits worse than the discovered model fitted on other cases."""
+    from fpvjax.discover import DiscoveryProblem, discover, per_case_baseline, synthetic_run
+
+    hidden = {"drag_surge": {"drag_coefficient": 2.0}, "pulley_friction": {"friction_force": 1.5e-3}}
+    make = lambda case, seed: synthetic_run(case, hidden, candidates=CANDIDATES, db=db, duration=DURATION,  # noqa: E731
+                                            seed=seed, noise_frac=NOISE, params={"damping.quadratic.surge": 0.0})
+    train = [make(c, 20 + i) for i, c in enumerate(("WR1", "WR4", "WR7"))]
+    holdout = [make(c, 30 + i) for i, c in enumerate(("WR3", "WR6", "WR9"))]
+    problem = DiscoveryProblem(train, holdout, candidates=CANDIDATES, db=db)
+    result = discover(None, problem=problem)
+    baseline = per_case_baseline(problem)
+    assert set(hidden) <= set(result.effects), result.effects
+    assert result.final["heldout_error"] < baseline["error"], (result.final["heldout_error"], baseline)
+    print(f"reference study: discovered {result.effects}, held-out {result.final['heldout_error']:.4g}; per-case damping "
+          f"(fitted on each held-out case) {baseline['error']:.4g}: {baseline['per_run']}")

@@ -127,12 +127,13 @@ class DiscoveryProblem:
         self.names = [p.name for p in self.params]
         self.n_params = len(self.params)
         settings = settings or SolverSettings()
-        self.kernels = []
+        self.kernels, self.drives = [], []
         for k, prep in enumerate(self.preps):
             group = [p for p, tr in zip(self.preps, self.is_train) if tr == self.is_train[k]]
             total = sum(len(p.channels) for p in group)
             load = wave_load(prep.wave, db, duration=prep.duration + 1.0) if prep.wave is not None else None
             drive = case_drive(prep.case, db, array, prep.duration + 2.0)
+            self.drives.append(drive)
             self.kernels.append(build_kernel(prep, prep.model, load, drive, self.params, total, produced,
                                              grid_rate=grid_rate, settings=settings))
         self.block_id = [self._blocks(k) for k in range(len(self.preps))]

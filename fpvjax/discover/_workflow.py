@@ -265,3 +265,25 @@ def discover(train, holdout=(), *, candidates=None, fit_parameters=("damping.qua
 
         result.learned = learned_correction(problem, current, held).to_dict()
     return result
+
+
+def per_case_baseline(problem: DiscoveryProblem, parameter: str = "damping.quadratic.surge", runs=None,
+                      iterations: int = 6) -> dict:
+    """The reference study's remedy as a baseline: ``parameter`` fitted to each run on its own (its time offset too),
+    the candidates at neutral.  On held-out runs this is an oracle (each case gets its own best value), so a
+    single physical model that beats it on them explains the cases better than any per-case fudge.
+
+    Returns ``{"error": normalised RMS over the runs, "per_run": {label: {"value", "std_error", "error"}}}``.
+    """
+    runs = problem.holdout_runs if runs is None else list(runs)
+    if parameter not in problem.names:
+        raise ValueError(f"{parameter!r} is not a fitted base parameter of this problem ({problem.base_fit}). "
+                         "Suggested solution: include it in fit_parameters.")
+    i = problem.names.index(parameter)
+    total, per_run = 0.0, {}
+    for k in runs:
+        f = fit(problem, [i, problem.offset_index(k)], problem.x0(), max_iterations=iterations, runs=[k])
+        total += f.loss
+        per_run[problem.labels[k]] = {"value": f.values[parameter], "std_error": f.std_errors[parameter],
+                                      "error": math.sqrt(f.loss)}
+    return {"error": math.sqrt(total), "per_run": per_run}
