@@ -14,7 +14,6 @@ import textwrap
 from pathlib import Path
 
 import equinox as eqx
-import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
@@ -303,7 +302,7 @@ def test_cli_sweep_json_and_netcdf(tmp_path, capsys, chunked):
 
     out = tmp_path / "s.nc"
     rc = main(["sweep", "--case", "WR10", "--param", f"{DIAG}=0.09N/mm:0.13N/mm:2", "--duration", str(DURATION),
-               "--rtol", "1e-10", "--atol", "1e-13", "--out", str(out), "--json"])
+               "--rtol", "1e-10", "--atol", "1e-13", "--out", str(out), "--plots", str(tmp_path / "plots"), "--json"])
     assert rc == 0
     data = json.loads(capsys.readouterr().out)
     assert data["parameters"] == {DIAG: pytest.approx([90.0, 130.0], rel=1e-12)}
@@ -312,6 +311,8 @@ def test_cli_sweep_json_and_netcdf(tmp_path, capsys, chunked):
     for got, want in zip(data["runs"], ref[:2]):
         assert got["channels"]["rope15_tension"]["max"] == pytest.approx(want["channels"]["rope15_tension"]["max"], rel=1e-10)
         assert got["snatch"]["rope15"]["events"] == want["snatch"]["rope15"]["events"]
+    assert sorted(Path(p).name for p in data["plots"]) == ["snatch_events.png", "statistics.png"]
+    assert all(Path(p).stat().st_size > 10_000 for p in data["plots"])
     with xr.open_dataset(out) as ds:
         np.testing.assert_allclose(ds["statistics"].sel(channel="rope15_tension", statistic="max").values,
                                    [r["channels"]["rope15_tension"]["max"] for r in data["runs"]], rtol=1e-12)

@@ -92,15 +92,21 @@ def prepare(job: SweepJob, start: int, chunk_size: int, mesh):
     return fn, args, real, used
 
 
-def execute_chunk(job: SweepJob, start: int, chunk_size: int, devices=None) -> ChunkResult:
-    """Run one chunk on ``devices`` (default every local device) and summarise its members on the host.
+def launch_chunk(job: SweepJob, start: int, chunk_size: int, devices=None):
+    """Start one chunk on ``devices`` (default every local device); JAX dispatch is asynchronous, so this
+    returns while the devices compute.  Pass the result to :func:`finish_chunk`."""
+    mesh = make_mesh(devices)
+    fn, args, real, used = prepare(job, start, chunk_size, mesh)
+    return start, real, used, mesh, fn(*args)
+
+
+def finish_chunk(job: SweepJob, launched) -> ChunkResult:
+    """Wait for a launched chunk and summarise its members on the host.
 
     Raises:
         SimulationError: a member's solve failed or became non-finite (index in the whole sweep).
     """
-    mesh = make_mesh(devices)
-    fn, args, real, used = prepare(job, start, chunk_size, mesh)
-    out, result = fn(*args)
+    start, real, used, mesh, (out, result) = launched
     out = {k: np.asarray(v)[:real] for k, v in out.items()}
     codes = np.asarray(result._value if hasattr(result, "_value") else result)[:real]
     try:
@@ -116,3 +122,8 @@ def execute_chunk(job: SweepJob, start: int, chunk_size: int, devices=None) -> C
     stats = mesh.devices.flat[0].memory_stats() or {}
     return ChunkResult(start=start, summaries=summaries, series=series, peak_bytes=used,
                        device_peak_bytes=stats.get("peak_bytes_in_use"))
+
+
+def execute_chunk(job: SweepJob, start: int, chunk_size: int, devices=None) -> ChunkResult:
+    """Run one chunk and summarise it (:func:`launch_chunk` then :func:`finish_chunk`)."""
+    return finish_chunk(job, launch_chunk(job, start, chunk_size, devices))

@@ -27,7 +27,7 @@ import jax
 import numpy as np
 
 from ..cases import LoadCase, load_case
-from ._execute import SweepJob, execute_chunk, prepare
+from ._execute import SweepJob, finish_chunk, launch_chunk, prepare
 from ._forward import ForwardConfig, make_mesh, member_bytes_estimate, padded
 from ._plan import make_plan
 from ._results import build_dataset
@@ -236,10 +236,15 @@ def sweep(model_or_case, values: dict, *, mode: str = "grid", case=None, duratio
 def _run_local(job, chunk, devices, progress):
     from tqdm.auto import tqdm
 
+    # The next chunk is launched before the current one is summarised: JAX dispatches asynchronously, so
+    # the host statistics (about 35 ms per member) overlap the devices' work on the next chunk.
     starts = list(range(0, job.n_members, chunk))
     out = []
     with tqdm(total=len(starts), desc="sweep", unit="chunk", file=sys.stderr, disable=not progress) as bar:
-        for s in starts:
-            out.append(execute_chunk(job, s, chunk, devices))
+        pending = launch_chunk(job, starts[0], chunk, devices)
+        for s in starts[1:] + [None]:
+            following = launch_chunk(job, s, chunk, devices) if s is not None else None
+            out.append(finish_chunk(job, pending))
             bar.update(1)
+            pending = following
     return out
