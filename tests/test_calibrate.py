@@ -138,17 +138,40 @@ def test_gradient_of_the_loss_matches_central_differences(noisy_run):
         assert grad[k] == pytest.approx(fd, rel=1e-3), k
 
 
-def test_standard_errors_reduce_to_the_textbook_formula_for_linear_regression():
-    rng = np.random.default_rng(0)
-    x = np.linspace(0, 1, 400)
+def _regression(rng, n, phi):
+    """Least squares of a line through AR(1) noise (coefficient phi, unit innovations); residuals at the optimum."""
+    x = np.linspace(0, 1, n)
     jac = np.stack([np.ones_like(x), x], axis=1)
-    r = 0.1 * rng.standard_normal(x.size)
-    r -= jac @ np.linalg.lstsq(jac, r, rcond=None)[0]  # residuals at the least-squares optimum
-    cov, corr, warnings, _ = covariance(jac, r, np.zeros(x.size, int), ["a", "b"])
-    textbook = (r @ r) / (x.size - 2) * np.linalg.inv(jac.T @ jac)
-    np.testing.assert_allclose(cov, textbook, rtol=1e-10)
-    assert corr[0, 1] == pytest.approx(textbook[0, 1] / np.sqrt(textbook[0, 0] * textbook[1, 1]))
-    assert warnings == []
+    e = np.zeros(n)
+    for i in range(n):
+        e[i] = (phi * e[i - 1] if i else 0.0) + rng.standard_normal()
+    beta = np.linalg.lstsq(jac, e, rcond=None)[0]
+    return jac, e - jac @ beta, beta
+
+
+def test_standard_errors_match_the_sampling_scatter_of_linear_regression():
+    rng = np.random.default_rng(0)
+    n, trials = 400, 300
+    for phi, lagged in ((0.0, False), (0.0, True), (0.6, True)):
+        slopes, se = [], []
+        for _ in range(trials):
+            jac, r, beta = _regression(rng, n, phi)
+            cov, corr, warnings, _ = covariance(jac, r, np.zeros(n, int), ["a", "b"], lagged=np.full(n, lagged))
+            slopes.append(beta[1])
+            se.append(np.sqrt(cov[1, 1]))
+        # the mean reported standard error against the scatter of the estimates (300 trials: +-8 %)
+        assert np.mean(se) == pytest.approx(np.std(slopes), rel=0.2), phi
+    # white residuals: the textbook sigma^2 (J^T J)^-1 (White's per-row form agrees within a few per cent)
+    jac, r, _ = _regression(rng, n, 0.0)
+    textbook = (r @ r) / (n - 2) * np.linalg.inv(jac.T @ jac)
+    cov, corr, warnings, _ = covariance(jac, r, np.zeros(n, int), ["a", "b"])
+    np.testing.assert_allclose(cov, textbook, rtol=0.1)
+    assert corr[0, 1] == pytest.approx(-np.sqrt(3) / 2, abs=0.05) and warnings == []  # corr of intercept and slope on [0, 1]
+    # correlated residuals: the white formula would claim a 2x smaller error
+    jac, r, _ = _regression(rng, n, 0.6)
+    white = covariance(jac, r, np.zeros(n, int), ["a", "b"])[0]
+    hac = covariance(jac, r, np.zeros(n, int), ["a", "b"], lagged=np.ones(n, bool))[0]
+    assert 1.5 < np.sqrt(hac[1, 1] / white[1, 1]) < 2.5
 
 
 def test_unidentifiable_parameters_are_warned_about():
@@ -258,8 +281,11 @@ def test_demo_recovers_the_shipped_truth(capsys):
     assert code == 0
     data = json.loads(out)
     for name, truth in data["truth"].items():
-        p = data["parameters"][name]
-        assert p["value"] == pytest.approx(truth, rel=0.02) and abs(p["value"] - truth) < 3 * p["std_error"]
+        assert data["parameters"][name]["value"] == pytest.approx(truth, rel=0.005)
+    damping = data["parameters"]["damping.quadratic.surge"]
+    assert abs(damping["value"] - 3.2) < 3 * damping["std_error"]
+    # The rope stiffness is pinned by the rope tensions to 0.01 %; the 0.1 mN load-cell steps, barely dithered
+    # by the noise on the smallest ropes, bias the records' mean levels and so the fit by about 0.03 %.
 
 
 @pytest.mark.slow

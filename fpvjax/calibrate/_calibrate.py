@@ -88,7 +88,8 @@ def _result(problem, outcome, method, wall) -> CalibrationResult:
     n_fit = len(names)
     labels = [f"time_offset[{k}]" for k in problem.labels] if problem.fit_time_offset else []
     if outcome.jacobian is not None:
-        cov, corr, warnings, cond = covariance(outcome.jacobian, outcome.residuals, problem.block_id, names + labels)
+        cov, corr, warnings, cond = covariance(outcome.jacobian, outcome.residuals, problem.block_id, names + labels,
+                                               lagged=problem.block_lagged)
     else:
         p = x.size
         cov, corr, cond = np.full((p, p), np.nan), np.full((p, p), np.nan), math.nan
@@ -121,4 +122,5 @@ def _result(problem, outcome, method, wall) -> CalibrationResult:
                "excluded_channels": list(p.excluded), "window_s": [p.t_start, p.t_end]} for p in problem.preps],
         losses=problem.losses, predictions_initial=outcome.initial_predictions, predictions_final=outcome.predictions or {},
         measured={p.label: p.run for p in problem.preps}, problem=problem,
+        timings={k: list(getattr(problem.counters, k)) for k in ("forward", "jacobian", "gradient")},
     )

@@ -159,7 +159,8 @@ class CalibrationProblem:
             self.groups.append(group)
             self.group_runs.append(tuple(k for k, _, _ in members))
             self.blocks.append(blocks)
-        self.block_id = np.concatenate(self.blocks)
+        self.block_id = np.concatenate([b for b, _ in self.blocks])
+        self.block_lagged = np.concatenate([lag for _, lag in self.blocks])
         self.counters = Counters()
         self.x0 = np.array([p.start() for p in self.parameters] + ([0.0] * len(self.preps) if self.fit_time_offset else []))
         LOG.info("calibration problem: %d runs in %d group(s), %d residuals, fitting %s%s", len(self.preps), len(self.groups),
@@ -203,8 +204,9 @@ class CalibrationProblem:
                       streams=tuple(tuple(index[c] for c in chans) for chans in streams), params=tuple(self.parameters),
                       losses=self.losses, duration=float((grid_n - 1) / self.grid_rate), grid_n=grid_n,
                       grid_dt=1.0 / self.grid_rate, spec_cfg=tuple(spec_cfg), settings=self.settings)
-        # Residual blocks (for the uncertainty): one per (loss, channel, run); -1 marks masked rows.
-        blocks = []
+        # Residual blocks (for the uncertainty): one per (loss, channel, run); -1 marks masked rows;
+        # time-loss rows are time series (their errors may be correlated), the others are not.
+        blocks, lagged = [], []
         run_ids = [k for k, _, _ in members]
         for li, (kind, _) in enumerate(self.losses):
             for s, chans in enumerate(streams):
@@ -217,7 +219,8 @@ class CalibrationProblem:
                     blocks.append(np.repeat(ids[..., None], spec_cfg[s][2], axis=-1).ravel())
                 else:
                     blocks.append(np.repeat(ids[..., None], 2, axis=-1).ravel())
-        return group, np.concatenate(blocks).astype(int)
+                lagged.append(np.full(blocks[-1].size, kind == "time"))
+        return group, (np.concatenate(blocks).astype(int), np.concatenate(lagged))
 
     def _spectral(self, preps, chans, W):
         """Spectral-loss configuration of one stream: (n_window, nperseg, n_bins, rate), ends, measured spectra, weights."""

@@ -34,6 +34,8 @@ class CalibrationResult:
         n_runs: runs fitted; method; warnings: identifiability and other warnings; condition_number:
             of the scaled Gauss-Newton Hessian; wall_s: wall time [s] including compilation.
         runs: per run {label, case, channels, window_s, excluded_channels}.
+        timings: wall time [s] of every forward / Jacobian / gradient evaluation (the first of each
+            kind includes its compilation).
         predictions_initial, predictions_final: {run: {channel: (t, x)}} model values at the
             measured times (for overlays; not in :meth:`to_dict`).
         measured: {run label: the measured Run}; problem: the :class:`CalibrationProblem` (not in :meth:`to_dict`).
@@ -71,6 +73,7 @@ class CalibrationResult:
     predictions_final: dict = field(default_factory=dict, repr=False)
     measured: dict = field(default_factory=dict, repr=False)
     problem: object = field(default=None, repr=False)
+    timings: dict = field(default_factory=dict)
 
     def to_dict(self) -> dict:
         """Plain JSON-able dict (the ``fpvjax calibrate --json`` object)."""
@@ -94,6 +97,7 @@ class CalibrationResult:
             "condition_number": _num(self.condition_number),
             "warnings": list(self.warnings),
             "wall_s": _num(self.wall_s),
+            "timings_s": {k: [_num(v) for v in vals] for k, vals in self.timings.items()},
             "runs": self.runs,
             "history": [{"iteration": h["iteration"], "loss": _num(h["loss"]), "simulations": _num(h["simulations"]),
                          "counts": h["counts"], "parameters": {k: _num(v) for k, v in h["parameters"].items()}}
@@ -115,8 +119,12 @@ class CalibrationResult:
             lines.append(line)
         for k, v in self.time_offsets.items():
             lines.append(f"{'time offset ' + k:32s} {'s':12s} {0.0:11.5g} {v:11.5g} {self.time_offset_std_errors.get(k, math.nan):10.3g}")
+        if math.isfinite(self.n_simulations):
+            cost = (f"{self.n_simulations:.1f} simulation-equivalents over {self.n_runs} run(s) "
+                    f"(Jacobian = {self.jacobian_cost or math.nan:.2f} forwards)")
+        else:
+            cost = f"{self.n_jacobian} Jacobians, {self.n_forward} forwards, {self.n_gradient} gradients over {self.n_runs} run(s)"
         lines.append(f"loss {self.loss_initial:.6g} -> {self.loss_final:.6g} in {self.iterations} iterations ({self.stop_reason}); "
-                     f"{self.n_simulations:.1f} simulation-equivalents over {self.n_runs} run(s) "
-                     f"(Jacobian = {self.jacobian_cost or math.nan:.2f} forwards); {self.wall_s:.1f} s")
+                     f"{cost}; {self.wall_s:.1f} s")
         lines += [f"warning: {w}" for w in self.warnings]
         return "\n".join(lines)

@@ -1,19 +1,25 @@
 r"""Standard errors, correlations and identifiability from the Gauss-Newton Hessian at the optimum.
 
 Near the optimum :math:`\hat x` of :math:`L(x) = \lVert r(x)\rVert^2` the Gauss-Newton
-Hessian is :math:`H = J^T J`.  The residuals fall into blocks (one loss, channel and run
-each); within a block the noise is taken as white with one variance, estimated from
-the block's residuals at the optimum, :math:`\hat\sigma_b^2 = \sum_{i\in b} r_i^2 / n_b`.
-The covariance of :math:`\hat x` is then the sandwich
+Hessian is :math:`H = J^T J` and :math:`\hat x - x_{true} \approx -H^{-1} \sum_i s_i` with
+the score terms :math:`s_i = J_i^T r_i`.  The covariance is the sandwich
 
 .. math::
-    \operatorname{Cov}(\hat x) = \frac{n}{n - p}\, H^{-1}\Bigl(\sum_i \hat\sigma_{b(i)}^2 J_i^T J_i\Bigr) H^{-1},
+    \operatorname{Cov}(\hat x) = \frac{n}{n - p}\, H^{-1} S H^{-1},\qquad
+    S = \sum_b \Bigl(\Gamma_{b,0} + \sum_{l=1}^{L_b} \bigl(1 - \tfrac{l}{L_b + 1}\bigr)(\Gamma_{b,l} + \Gamma_{b,l}^T)\Bigr),
+    \qquad \Gamma_{b,l} = \sum_{i} s_{b,i}\, s_{b,i+l}^T,
 
-which reduces to the textbook :math:`\hat\sigma^2 (J^T J)^{-1}` when every block has the
-same variance (Seber & Wild, *Nonlinear Regression*, 1989, ch. 2; the sandwich is
-White's 1980 form per block).  Standard errors of physical values follow by the delta
-method.  They assume white residuals: a model error that leaves correlated residuals
-(a tank run, not a synthetic one) makes them too small.
+summed over the residual blocks :math:`b` (one loss, channel and run each): Newey and
+West's (1987) estimator, which stays right when the residuals of a channel are
+correlated in time - a model error does that in tank data, and so does load-cell
+quantisation coarser than the noise (it biased a fitted rope stiffness by 3 white-noise
+standard errors in the shipped set).  Time-loss blocks use the lag window
+:math:`L_b = \lceil 4 (n_b/100)^{2/9}\rceil` (Newey & West 1994's rule, about 5 samples =
+0.1 s at 50 Hz for a few hundred samples); spectral and statistics blocks use
+:math:`L_b = 0`.  For white residuals :math:`S \to \sum_i \sigma^2 J_i^T J_i` and the
+covariance is the textbook :math:`\hat\sigma^2 (J^T J)^{-1}` (Seber & Wild, *Nonlinear
+Regression*, 1989, ch. 2).  Standard errors of physical values follow by the delta
+method; correlations are those of this covariance.
 
 Identifiability: with :math:`H_s = D^{-1/2} H D^{-1/2}` (:math:`D = \operatorname{diag} H`),
 a parameter that changes no fitted channel (:math:`D_{jj} = 0`), a condition number of
@@ -32,14 +38,42 @@ COND_LIMIT = 1e6
 CORR_LIMIT = 0.999
 
 
-def covariance(jac: np.ndarray, residuals: np.ndarray, block_id: np.ndarray, names: list[str]):
-    """(covariance of x (p, p), correlation (p, p), warnings [str]) from the Jacobian and residuals at the optimum."""
+def lag_window(n: int) -> int:
+    """Newey-West lag truncation for a block of ``n`` time-ordered residuals."""
+    return int(np.ceil(4.0 * (n / 100.0) ** (2.0 / 9.0))) if n > 1 else 0
+
+
+def score_covariance(jac: np.ndarray, residuals: np.ndarray, block_id: np.ndarray, lagged: np.ndarray | None = None):
+    """The middle term S of the sandwich (see the module doc); rows of a block are in time order."""
+    p = jac.shape[1]
+    meat = np.zeros((p, p))
+    order = np.argsort(block_id, kind="stable")
+    ids, starts = np.unique(block_id[order], return_index=True)
+    bounds = list(starts) + [order.size]
+    for k, b in enumerate(ids):
+        if b < 0:
+            continue
+        rows = order[bounds[k]: bounds[k + 1]]
+        s = jac[rows] * residuals[rows, None]
+        meat += s.T @ s
+        if lagged is not None and lagged[rows[0]]:
+            n_lag = min(lag_window(rows.size), rows.size - 1)
+            for lag in range(1, n_lag + 1):
+                g = s[lag:].T @ s[:-lag]
+                meat += (1.0 - lag / (n_lag + 1.0)) * (g + g.T)
+    return meat
+
+
+def covariance(jac: np.ndarray, residuals: np.ndarray, block_id: np.ndarray, names: list[str], lagged: np.ndarray | None = None):
+    """(covariance of x (p, p), correlation (p, p), warnings [str], condition number) at the optimum.
+
+    ``block_id``: per residual row its block (-1: masked); ``lagged``: per row, whether its
+    block is a time series (Newey-West lags) - default none.
+    """
     active = block_id >= 0
     j, r, b = jac[active], residuals[active], block_id[active]
     n, p = j.shape
     warnings = []
-    _, inverse = np.unique(b, return_inverse=True)
-    var = (np.bincount(inverse, weights=r * r) / np.bincount(inverse))[inverse]
     h = j.T @ j
     d = np.sqrt(np.diag(h))
     dead = d <= 1e-300
@@ -52,7 +86,7 @@ def covariance(jac: np.ndarray, residuals: np.ndarray, block_id: np.ndarray, nam
     cond = float(eig[-1] / max(eig[0], 1e-300)) if p else 1.0
     hs_inv = np.linalg.pinv(hs, rcond=1e-14, hermitian=True)
     h_inv = hs_inv / np.outer(ds, ds)
-    meat = (j * var[:, None]).T @ j * (n / max(n - p, 1))
+    meat = score_covariance(j, r, b, None if lagged is None else lagged[active]) * (n / max(n - p, 1))
     cov = h_inv @ meat @ h_inv
     cov[dead, :] = np.nan
     cov[:, dead] = np.nan

@@ -9,6 +9,8 @@ def register(sub):
     p = sub.add_parser("demo", help="the main job: calibrate the default array to the shipped synthetic measurement set")
     p.add_argument("--array", help="array definition TOML (default: the reference 3x2, which the shipped set was measured on)")
     p.add_argument("--report", metavar="DIR", help="also write calibration.json and plots into DIR")
+    p.add_argument("--measure-cost", action="store_true",
+                   help="also time a forward against a Jacobian (one more compilation, ~40 s here) to count simulations")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=run)
 
@@ -24,7 +26,7 @@ def run(args):
     runs = shipped_runs()
     model, db = case_model(array, None)
     result = calibrate([r for _, r in runs], manifest["fit"], model=model, db=db, initial=manifest.get("initial"),
-                       progress=not args.json)
+                       progress=not args.json, measure_cost=args.measure_cost)
     truth = manifest["truth"]
     out = result.to_dict()
     out["truth"] = truth
