@@ -267,6 +267,7 @@ _SHARDED = textwrap.dedent("""
 """)
 
 
+@pytest.mark.slow  # a subprocess with its own JAX and compiles (about 1-2 min on 2 cores): kept out of the CI budget
 def test_sharded_over_two_devices_equals_one_device(tmp_path):
     # XLA_FLAGS must be set before JAX starts: a fresh interpreter with two host devices
     env = dict(os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=2", JAX_PLATFORMS="cpu")
@@ -283,6 +284,7 @@ def test_sharded_over_two_devices_equals_one_device(tmp_path):
         assert abs(peak[1] - peak[0]) > 0.01 * peak.max()  # the two members do differ
 
 
+@pytest.mark.slow  # two worker processes compiling their own programs (about 1-2.5 min on 2 cores)
 def test_dask_two_workers_equals_single_process(chunked):
     distributed = pytest.importorskip("distributed")
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
