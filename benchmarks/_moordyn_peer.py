@@ -15,6 +15,7 @@ Shared by ``tests/test_mooring_lm.py`` and ``benchmarks/mooring_line.py``.
 
 from __future__ import annotations
 
+import contextlib
 import os
 from pathlib import Path
 
@@ -58,7 +59,24 @@ ID  LineType  AttachA  AttachB  UnstrLen  NumSegs  Outputs
     return path
 
 
-def run_moordyn(workdir: Path, line, anchor, positions, velocities, dt: float, **kw):
+@contextlib.contextmanager
+def _quiet():
+    """Silence MoorDyn's console output (C stdout), restoring it afterwards."""
+    import sys
+
+    sys.stdout.flush()
+    saved = os.dup(1)
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    os.dup2(devnull, 1)
+    try:
+        yield
+    finally:
+        os.dup2(saved, 1)
+        os.close(devnull)
+        os.close(saved)
+
+
+def run_moordyn(workdir: Path, line, anchor, positions, velocities, dt: float, *, timing: bool = False, **kw):
     """Run MoorDyn through a fairlead history.
 
     Args:
@@ -66,9 +84,12 @@ def run_moordyn(workdir: Path, line, anchor, positions, velocities, dt: float, *
         line: the fpvjax ``LumpedLine`` (anchored far end); anchor: (3,) [m].
         positions, velocities: (nt, 3) fairlead history at t = k dt [m, m/s] (k = 0..nt-1).
         dt: the time step, also MoorDyn's ``dtM`` [s].
+        timing: also return {"init_s": create + initial-condition solve, "steps_s": the time steps} [s].
     Returns:
-        (nt,) fairlead tension [N] at each t_k (index 0: the initial equilibrium).
+        (nt,) fairlead tension [N] at each t_k (index 0: the initial equilibrium) (and the timing).
     """
+    import time
+
     import moordyn
 
     workdir = Path(workdir)
@@ -78,8 +99,11 @@ def run_moordyn(workdir: Path, line, anchor, positions, velocities, dt: float, *
     cwd = os.getcwd()
     os.chdir(workdir)  # MoorDyn writes its outputs beside the input
     try:
-        system = moordyn.Create(str(path))
-        moordyn.Init(system, list(positions[0]), list(velocities[0]))
+        t0 = time.perf_counter()
+        with _quiet():
+            system = moordyn.Create(str(path))
+            moordyn.Init(system, list(positions[0]), list(velocities[0]))
+        t1 = time.perf_counter()
         out = np.empty(len(positions))
         out[0] = np.linalg.norm(moordyn.Step(system, list(positions[0]), list(velocities[0]), 0.0, 0.0))
         t = 0.0
@@ -88,7 +112,9 @@ def run_moordyn(workdir: Path, line, anchor, positions, velocities, dt: float, *
             force = moordyn.Step(system, list(positions[k - 1]), list(velocities[k - 1]), t, dt)
             t += dt
             out[k] = np.linalg.norm(force)
-        moordyn.Close(system)
+        t2 = time.perf_counter()
+        with _quiet():
+            moordyn.Close(system)
     finally:
         os.chdir(cwd)
-    return out
+    return (out, {"init_s": t1 - t0, "steps_s": t2 - t1}) if timing else out

@@ -106,7 +106,7 @@ def _moordyn_case(case, line_ref, fair, pulley):
     return line, SinusoidalMotion(a, amp, 1.2), b
 
 
-@pytest.mark.parametrize("case", ["air", "submerged"])
+@pytest.mark.parametrize("case", ["air", pytest.param("submerged", marks=pytest.mark.slow)])
 def test_single_line_matches_moordyn(case, reference, tmp_path):
     """MoorDyn-C (the ``moordyn`` package) run here with the same line, 19 segments and dt = 1e-4 s.
 
@@ -168,26 +168,25 @@ def test_quasi_static_catenary_matches_lumped_at_rest(reference):
 
 
 def test_gradient_of_line_tension_matches_finite_differences(reference):
+    """d(mean squared fairlead tension)/d(EA, spring rate) through the solve (forward mode) vs central differences."""
     _, _, _, line, fair, pulley = reference
     motion = SinusoidalMotion(fair, jnp.array([0.004, 0.004, 0.003]), 0.2)
     ts = jnp.linspace(0.0, 0.1, 11)
 
-    def loss(ea, k):
-        ln = eqx.tree_at(lambda x: (x.ea, x.spring_stiffness), line, (ea, k))
-        ys, _, _ = line_solve(ln, motion, pulley, ts, 0.1, dt=jnp.asarray(2e-4), solver="bosh3")
+    def loss(p, adjoint="forward"):
+        ln = eqx.tree_at(lambda x: (x.ea, x.spring_stiffness), line, (p[0], p[1]))
+        ys, _, _ = line_solve(ln, motion, pulley, ts, 0.1, dt=jnp.asarray(2e-4), solver="bosh3", adjoint=adjoint)
         return jnp.mean(ys["fairlead_tension"] ** 2)
 
+    p0 = jnp.stack([line.ea, line.spring_stiffness])
+    g = np.asarray(jax.jit(jax.jacfwd(loss))(p0))
     f = jax.jit(loss)
-    g = jax.jit(jax.grad(loss, argnums=(0, 1)))(line.ea, line.spring_stiffness)
-    for i, x0 in enumerate((line.ea, line.spring_stiffness)):
-        h = 1e-4 * x0
-        args_p = [line.ea, line.spring_stiffness]
-        args_m = list(args_p)
-        args_p[i] = x0 + h
-        args_m[i] = x0 - h
-        fd = (f(*args_p) - f(*args_m)) / (2 * h)
-        assert float(g[i]) == pytest.approx(float(fd), rel=1e-4)
-        assert abs(float(g[i])) > 0
+    for i in range(2):
+        h = 1e-4 * p0[i]
+        e = jnp.zeros(2).at[i].set(h)
+        fd = float((f(p0 + e) - f(p0 - e)) / (2 * h))
+        assert g[i] == pytest.approx(fd, rel=1e-4)
+        assert abs(g[i]) > 1e-3 * abs(float(f(p0))) / float(p0[i])  # a real sensitivity, not a zero
 
 
 def test_bad_input_is_refused(reference):

@@ -111,21 +111,63 @@ def catenary_nodes(h, va, length, ea, w, n_segments: int):
     return profile(h, va, s, ea, w)
 
 
+def _end_jacobian(h, va, length, ea, w):
+    """Analytic derivatives of the end point (x(L), z(L)) w.r.t. (H, V_A, L), in forms that stay exact as
+    w L / H -> 0 (difference quotients written out; cf. MoorPy ``Catenary.py``'s stiffness terms)."""
+    a = va / h
+    delta = w * length / h
+    b = a + delta
+    ra, rb = jnp.sqrt(1.0 + a * a), jnp.sqrt(1.0 + b * b)
+    phi2 = (a + b) / (ra + rb)
+    gamma = ra - a * phi2
+    small = jnp.abs(delta) < 1e-4
+    dsafe = jnp.where(small, 1.0, delta)
+    phi1 = jnp.where(small, gamma * _asinhc(delta * gamma), (jnp.arcsinh(b) - jnp.arcsinh(a)) / dsafe)
+    q = length / h
+    x_v = -q * (a + b) / ((ra + rb) * ra * rb)  # = dz/dH
+    return {"x_h": q * (phi1 - gamma / (ra * rb)) + length / ea, "x_v": x_v, "x_l": 1.0 / rb + h / ea,
+            "z_h": x_v, "z_v": q * gamma / (ra * rb) + length / ea, "z_l": b / rb + (va + w * length) / ea}
+
+
+def _solve3(j, r):
+    """Solution of the 3x3 systems j x = r, elementwise over any batch (j: 3x3 nested list of arrays)."""
+    c = [[j[1][1] * j[2][2] - j[1][2] * j[2][1], j[0][2] * j[2][1] - j[0][1] * j[2][2], j[0][1] * j[1][2] - j[0][2] * j[1][1]],
+         [j[1][2] * j[2][0] - j[1][0] * j[2][2], j[0][0] * j[2][2] - j[0][2] * j[2][0], j[0][2] * j[1][0] - j[0][0] * j[1][2]],
+         [j[1][0] * j[2][1] - j[1][1] * j[2][0], j[0][1] * j[2][0] - j[0][0] * j[2][1], j[0][0] * j[1][1] - j[0][1] * j[1][0]]]
+    det = j[0][0] * c[0][0] + j[0][1] * c[1][0] + j[0][2] * c[2][0]
+    return [(c[i][0] * r[0] + c[i][1] * r[1] + c[i][2] * r[2]) / det for i in range(3)]
+
+
 def _spring_residual(x, scale, l_ref, span_x, span_z, ea, w, spring):
     h, va, length = jnp.exp(x[0]), x[1] * scale, x[2] * l_ref
     xe, ze = profile(h, va, length, ea, w)
     tb = jnp.sqrt(h * h + (va + w * length) ** 2)
-    return jnp.stack([(xe - span_x) / l_ref, (ze - span_z) / l_ref, (tb - spring_tension(length, *spring)) / scale])
+    return [(xe - span_x) / l_ref, (ze - span_z) / l_ref, (tb - spring_tension(length, *spring)) / scale]
 
 
-def solve_catenary_spring(span_x, span_z, ea, w, spring, guess_tension, guess_length, *, iterations: int = 6):
+def _spring_jacobian(x, scale, l_ref, ea, w, spring):
+    h, va, length = jnp.exp(x[0]), x[1] * scale, x[2] * l_ref
+    d = _end_jacobian(h, va, length, ea, w)
+    vb = va + w * length
+    tb = jnp.sqrt(h * h + vb * vb)
+    k, preload, rest, offset = spring
+    # d(spring)/dL: k where the spring is stretched (its smoothing is 1 um wide)
+    stretched = (preload / k + length - rest - offset) > 0.0
+    row = lambda dh, dv, dl, s: [dh * h / s, dv * scale / s, dl * l_ref / s]  # noqa: E731
+    return [row(d["x_h"], d["x_v"], d["x_l"], l_ref), row(d["z_h"], d["z_v"], d["z_l"], l_ref),
+            row(h / tb, vb / tb, w * vb / tb - jnp.where(stretched, k, 0.0), scale)]
+
+
+def solve_catenary_spring(span_x, span_z, ea, w, spring, guess_tension, guess_length, *, iterations: int = 2):
     """Catenary whose unstretched length is paid out over a pulley at B against a spring.
 
     Solves :math:`x(\\ell) = X, z(\\ell) = Z` and :math:`T_B = F(\\ell)` for :math:`(H, V_A, \\ell)`, with
     :math:`F` the spring law :func:`~fpvjax.model._smooth.spring_tension` of ``spring`` =
-    (stiffness, preload, rest_length, offset).  Started from a straight line at ``guess_tension``
-    [N] and ``guess_length`` [m] (for a soft spring, the preload and the rest length plus the
-    chord's change are a few Newton steps away); derivatives by one differentiable step.
+    (stiffness, preload, rest_length, offset).  Newton's method with the analytic Jacobian,
+    elementwise over any batch of lines (every argument broadcast), started from the straight
+    line at ``guess_tension`` [N] and ``guess_length`` [m]; from the spring's tension at the rest
+    length plus the chord's change, two steps reach round-off for offsets of 0.2 m on the
+    reference lines.  Derivatives by one last differentiable step (implicit function theorem).
 
     Returns:
         (H, V_A, length) [N, N, m].
@@ -135,14 +177,18 @@ def solve_catenary_spring(span_x, span_z, ea, w, spring, guess_tension, guess_le
     t0, l0 = jax.lax.stop_gradient((guess_tension, guess_length))
     chord = jnp.sqrt(frozen[0] ** 2 + frozen[1] ** 2)
     scale = t0 + jnp.abs(frozen[3]) * l0
-    x0 = jnp.stack([jnp.log(t0 * frozen[0] / chord), (t0 * frozen[1] / chord - 0.5 * frozen[3] * l0) / scale,
-                    jnp.ones_like(l0)])
+    x = [jnp.log(t0 * frozen[0] / chord), (t0 * frozen[1] / chord - 0.5 * frozen[3] * l0) / scale, jnp.ones_like(l0)]
 
     def step(x, a, clip):
-        r = _spring_residual(x, scale, l0, *a)
-        dx = jnp.linalg.solve(jax.jacfwd(_spring_residual)(x, scale, l0, *a), r)
+        # x stacked (3, ...): one array per step keeps XLA's fused loops few
+        xs = [x[0], x[1], x[2]]
+        r = _spring_residual(xs, scale, l0, *a)
+        j = jax.lax.stop_gradient(_spring_jacobian(xs, scale, l0, a[2], a[3], a[4]))
+        dx = jnp.stack(_solve3(j, r))
         return x - (jnp.clip(dx, -1.0, 1.0) if clip else dx)
 
-    x = jax.lax.fori_loop(0, iterations, lambda _, x: step(x, frozen, True), x0)
+    x = jnp.stack(jnp.broadcast_arrays(*x))
+    for _ in range(iterations):  # unrolled: a few steps, evaluated at every right-hand side
+        x = step(x, frozen, True)
     x = step(jax.lax.stop_gradient(x), args, False)
     return jnp.exp(x[0]), x[1] * scale, x[2] * l0

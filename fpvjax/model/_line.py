@@ -148,11 +148,16 @@ def make_line(*, segments: int, unstretched_length, ea, mass_per_length, weight_
         smoothing=f(smoothing), rho=f(rho))
 
 
-def _norm(x, y, z):
-    """Component-wise Euclidean norm with a finite (zero) gradient at 0 (double-where)."""
+def _inverse_norm(x, y, z):
+    """(|v|, 1/|v|) of component arrays, with finite (zero) gradients at v = 0 (double-where).
+
+    Kernels multiply by the reciprocal instead of dividing by the norm: XLA fuses cheap
+    multiplications into every consumer but gives each shared division or square root its own
+    loop, and on these tiny arrays the number of loops is the cost."""
     sq = x * x + y * y + z * z
     pos = sq > 0.0
-    return jnp.where(pos, jnp.sqrt(jnp.where(pos, sq, 1.0)), 0.0)
+    inv = jnp.where(pos, jax.lax.rsqrt(jnp.where(pos, sq, 1.0)), 0.0)
+    return sq * inv, inv
 
 
 def _leaf(x):
@@ -161,17 +166,18 @@ def _leaf(x):
 
 def _components(line: LumpedLine, r, v, length, length_rate):
     """Node forces in components.  The kernel works on separate x, y, z arrays of shape (..., N+1)
-    (any leading batch of lines), so every norm and dot product is elementwise and XLA fuses the
-    whole evaluation into a handful of loops (a few us for the four reference lines)."""
+    (any leading batch of lines), so every norm and dot product is elementwise."""
     n = line.segments
+    inv_seg = n / _leaf(length)
     seg = _leaf(length) / n
-    seg_rate = _leaf(length_rate) / n
+    rate_ratio = _leaf(length_rate) / _leaf(length)  # d(seg)/dt / seg
     d = [c[..., 1:] - c[..., :-1] for c in r]
-    lam = _norm(*d)
-    e = [c / jnp.maximum(lam, 1e-300) for c in d]
+    lam, inv_lam = _inverse_norm(*d)
+    e = [c * inv_lam for c in d]
     lam_rate = sum(ec * (c[..., 1:] - c[..., :-1]) for ec, c in zip(e, v))
-    strain = lam / seg - 1.0
-    strain_rate = lam_rate / seg - lam * seg_rate / (seg * seg)
+    ratio = lam * inv_seg
+    strain = ratio - 1.0
+    strain_rate = lam_rate * inv_seg - ratio * rate_ratio
     eps = _leaf(line.smoothing)
     tension = jnp.maximum(_leaf(line.ea) * smooth_positive(strain, eps)
                           + _leaf(line.internal_damping) * strain_rate * smooth_step(strain, eps), 0.0)
@@ -181,12 +187,12 @@ def _components(line: LumpedLine, r, v, length, length_rate):
     share = seg * ends  # unstretched length per node
     sigma = submerged_fraction(r[2], _leaf(line.diameter))
     dc = [c[..., 2:] - c[..., :-2] for c in r]
-    dn = jnp.maximum(_norm(*dc), 1e-300)
-    tangent = [jnp.concatenate([ec[..., :1], c / dn, ec[..., -1:]], -1) for ec, c in zip(e, dc)]
+    inv_dc = _inverse_norm(*dc)[1]
+    tangent = [jnp.concatenate([ec[..., :1], c * inv_dc, ec[..., -1:]], -1) for ec, c in zip(e, dc)]
     uq_mag = -sum(tc * vc for tc, vc in zip(tangent, v))  # relative water velocity u = -v (still water)
     up = [-vc - uq_mag * tc for vc, tc in zip(v, tangent)]
     k = 0.5 * _leaf(line.rho) * _leaf(line.diameter) * share * sigma
-    kn = k * _leaf(line.cd_normal) * _norm(*up)
+    kn = k * _leaf(line.cd_normal) * _inverse_norm(*up)[0]
     kt = k * _leaf(line.cd_axial) * jnp.pi * jnp.abs(uq_mag) * uq_mag
     weight = -(_leaf(line.weight_per_length) - _leaf(line.buoyancy_per_length) * sigma) * share
     force = [nt + kn * upc + kt * tc for nt, upc, tc in zip(node_t, up, tangent)]

@@ -104,7 +104,8 @@ class LumpedMassMooring(ForceElement):
             Param("internal_damping", "N s", "internal axial damping BA of every mooring line",
                   lambda e: e.line.internal_damping, positive=False),
             Param("spring_stiffness", "N/m", "rate of every mooring spring", lambda e: e.line.spring_stiffness),
-            Param("pretension", "N", "preload of every mooring spring at rest (wire at its rest length)",
+            Param("pretension", "N", "spring tension at the built rest length of every line (= the tension at rest as "
+                  "built; changing it later moves the rest tension by ~2 % less, the line re-stretching)",
                   lambda e: e.line.pretension),
             Param("wire_length", "m", "length of every pulley-to-spring wire (longer: less preload; sets the wire mass)",
                   lambda e: e.line.wire_length),

@@ -39,7 +39,7 @@ from ..array import ArrayDefinition
 from ._forces import ForceElement, Param
 from ._catenary import solve_catenary_spring
 from ._kinematics import point_kinematics, point_load, safe_norm
-from ._smooth import submerged_fraction
+from ._smooth import spring_tension, submerged_fraction
 
 
 class QuasiStaticMooring(ForceElement):
@@ -66,7 +66,7 @@ class QuasiStaticMooring(ForceElement):
     diameter: jnp.ndarray
     unstretched_length: jnp.ndarray
     catenary: bool = eqx.field(static=True, default=False)
-    newton_iterations: int = eqx.field(static=True, default=6)
+    newton_iterations: int = eqx.field(static=True, default=1)
 
     def _geometry(self, q, model):
         ib = jnp.array(self.body)
@@ -88,9 +88,10 @@ class QuasiStaticMooring(ForceElement):
         w = self.weight_per_length - self.buoyancy_per_length * sigma
         offset = self.wire_length - self.wire_rest_length
         spring = (self.spring_stiffness, self.pretension, self.unstretched_length, offset)
+        # Guess: the soft spring takes up the chord's change; the tension is the spring's there.
         guess = self.unstretched_length + offset + chord - self.rest_chord
-        solve = lambda *a: solve_catenary_spring(*a, iterations=self.newton_iterations)  # noqa: E731
-        h, va, length = jax.vmap(solve)(span_x, d[:, 2], self.ea, w, spring, self.pretension, guess)
+        h, va, length = solve_catenary_spring(span_x, d[:, 2], self.ea, w, spring, spring_tension(guess, *spring), guess,
+                                              iterations=self.newton_iterations)
         return jnp.concatenate([h[:, None] * horizontal, va[:, None]], axis=1), length
 
     def _forces(self, q, model):
@@ -133,7 +134,7 @@ class QuasiStaticMooring(ForceElement):
 
 
 def quasi_static_mooring(array: ArrayDefinition, *, name: str = "mooring", lines: tuple[str, ...] | None = None,
-                         catenary: bool = False, newton_iterations: int = 6) -> QuasiStaticMooring:
+                         catenary: bool = False, newton_iterations: int = 1) -> QuasiStaticMooring:
     """The quasi-static mooring of the lines of an array definition (``lines``: names; default all).
 
     ``catenary=True`` solves each line's elastic catenary (its sag) in series with its spring.
@@ -185,5 +186,5 @@ def _catenary_length(pulley, fairlead, diameter, weight, buoyancy, ea, pretensio
     # A spring of (almost) zero rate holds the preload whatever the length: T_B = P solves for it.
     spring = (jnp.asarray(1e-12), pretension, chord, jnp.asarray(0.0))
     _, _, length = solve_catenary_spring(jnp.linalg.norm(d[:2]), d[2], ea, w, spring, pretension,
-                                         chord / (1.0 + pretension / ea), iterations=20)
+                                         chord / (1.0 + pretension / ea), iterations=30)
     return length

@@ -25,6 +25,7 @@ import numpy as np
 from jax.flatten_util import ravel_pytree
 
 from ..model._line import LumpedLine, line_dynamics, static_shape
+from ..model._mooring_lm import LineState
 from ._simulate import SimulationError
 
 _SOLVERS = {"tsit5": diffrax.Tsit5, "dopri5": diffrax.Dopri5, "dopri8": diffrax.Dopri8, "bosh3": diffrax.Bosh3,
@@ -55,13 +56,6 @@ class SinusoidalMotion(eqx.Module):
         return self.center + self.amplitude * (jnp.sin(omega * t + self.phase) - jnp.sin(self.phase))
 
 
-class _LineState(eqx.Module):
-    position: jnp.ndarray
-    velocity: jnp.ndarray
-    length: jnp.ndarray
-    length_rate: jnp.ndarray
-
-
 def _fairlead(motion, t):
     return jax.jvp(motion, (t,), (jnp.ones_like(t),))
 
@@ -72,7 +66,7 @@ def _derivative(t, y, args):
     p, v = _fairlead(motion, jnp.asarray(t, dtype=float))
     acc, length_acc, _, _ = line_dynamics(line, s.position, s.velocity, s.length, s.length_rate, p, v, far_end)
     rate = s.length_rate if line.far_end == "pulley" else jnp.zeros_like(s.length_rate)
-    return ravel_pytree(_LineState(s.velocity, acc, rate, length_acc))[0]
+    return ravel_pytree(LineState(s.velocity, acc, rate, length_acc))[0]
 
 
 def _channels(t, y, args):
@@ -84,7 +78,7 @@ def _channels(t, y, args):
 
 
 def line_solve(line: LumpedLine, motion, far_end, ts, duration, *, dt=None, solver: str = "tsit5",
-               rtol: float = 1e-6, atol: float = 1e-9, max_steps: int = 1_000_000):
+               rtol: float = 1e-6, atol: float = 1e-9, max_steps: int = 1_000_000, adjoint: str = "recursive"):
     """Pure solve of one line (jit-, vmap- and grad-able).
 
     Args:
@@ -95,6 +89,8 @@ def line_solve(line: LumpedLine, motion, far_end, ts, duration, *, dt=None, solv
         ts: (nt,) output times [s]; duration: end time [s].
         dt: constant step [s] (None: adaptive steps with rtol/atol and a PID controller).
         solver: ``"tsit5"``, ``"dopri5"``, ``"dopri8"``, ``"bosh3"`` or ``"kvaerno5"``.
+        adjoint: ``"recursive"`` (reverse mode, checkpointed) or ``"forward"`` (``jax.jvp``/``jax.jacfwd``:
+            cheaper for one or two parameters).
     Returns:
         (channels at ts: ``fairlead_tension`` [N] (magnitude of the force on the fairlead),
         ``far_end_tension`` [N] (last segment), ``length`` [m] (unstretched length between the ends);
@@ -102,15 +98,18 @@ def line_solve(line: LumpedLine, motion, far_end, ts, duration, *, dt=None, solv
     """
     if solver not in _SOLVERS:
         raise ValueError(f"solver {solver!r} is unknown. Suggested solution: use one of {sorted(_SOLVERS)}.")
+    adjoints = {"recursive": diffrax.RecursiveCheckpointAdjoint, "forward": diffrax.ForwardMode}
+    if adjoint not in adjoints:
+        raise ValueError(f"adjoint {adjoint!r} is unknown. Suggested solution: 'recursive' or 'forward'.")
     far_end = jnp.asarray(far_end, dtype=float)
     p0 = motion(jnp.asarray(0.0))
     nodes, length = static_shape(line, p0, far_end)
-    flat0, unravel = ravel_pytree(_LineState(nodes, jnp.zeros_like(nodes), length, jnp.zeros_like(length)))
+    flat0, unravel = ravel_pytree(LineState(nodes, jnp.zeros_like(nodes), length, jnp.zeros_like(length)))
     controller = diffrax.ConstantStepSize() if dt is not None else diffrax.PIDController(rtol=rtol, atol=atol)
     sol = diffrax.diffeqsolve(
         diffrax.ODETerm(_derivative), _SOLVERS[solver](), t0=0.0, t1=duration, dt0=dt, y0=flat0,
         args=(line, motion, far_end, unravel), saveat=diffrax.SaveAt(ts=ts, fn=_channels),
-        stepsize_controller=controller, max_steps=max_steps, throw=False)
+        stepsize_controller=controller, max_steps=max_steps, adjoint=adjoints[adjoint](), throw=False)
     return sol.ys, sol.result, sol.stats["num_steps"]
 
 

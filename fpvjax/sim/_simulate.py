@@ -39,9 +39,14 @@ class SolverSettings:
     """Static solver settings.
 
     Attributes:
-        solver: ``"tsit5"``, ``"dopri5"``, ``"dopri8"`` or ``"kvaerno5"`` (implicit, for stiff lines).
+        solver: ``"tsit5"``, ``"dopri5"``, ``"dopri8"``, ``"bosh3"`` or ``"kvaerno5"`` (implicit).
         rtol, atol: relative and absolute tolerances of the step-size controller.
         dt0: first step [s] (None: chosen by the solver).
+        step: constant step [s] instead of the adaptive controller (None: adaptive).  For
+            lumped-mass lines at their physical EA, whose axial modes are undamped and reach
+            ~1e4 rad/s, the explicit step is bounded by stability, not accuracy: ``solver="bosh3"``
+            (stable on the imaginary axis up to h omega = sqrt 3, 3 evaluations per step) with a
+            constant step just below that bound is the cheapest (``benchmarks/mooring_line.py``).
         max_steps: step limit (None: 2000 per simulated second, at least 4096).
         adjoint: ``"recursive"`` (reverse mode, checkpointed), ``"forward"`` (forward mode) or ``"direct"``.
         checkpoints: checkpoints of the reverse pass.  None: 250 per simulated second
@@ -54,6 +59,7 @@ class SolverSettings:
     rtol: float = 1e-6
     atol: float = 1e-9
     dt0: float | None = None
+    step: float | None = None
     max_steps: int | None = None
     adjoint: str = "recursive"
     checkpoints: int | None = None
@@ -64,10 +70,19 @@ class SolverSettings:
         return diffrax.TqdmProgressMeter(refresh_steps=200) if self.progress else diffrax.NoProgressMeter()
 
     def make_solver(self):
-        table = {"tsit5": diffrax.Tsit5, "dopri5": diffrax.Dopri5, "dopri8": diffrax.Dopri8, "kvaerno5": diffrax.Kvaerno5}
+        table = {"tsit5": diffrax.Tsit5, "dopri5": diffrax.Dopri5, "dopri8": diffrax.Dopri8, "bosh3": diffrax.Bosh3,
+                 "kvaerno5": diffrax.Kvaerno5}
         if self.solver not in table:
             raise ValueError(f"solver {self.solver!r} is unknown. Suggested solution: use one of {sorted(table)}.")
         return table[self.solver]()
+
+    def make_controller(self):
+        """PID step-size control with rtol/atol, or a constant step when ``step`` is set."""
+        if self.step is not None:
+            if not self.step > 0:
+                raise ValueError(f"step must be a positive time step in seconds, got {self.step!r}.")
+            return diffrax.ConstantStepSize()
+        return diffrax.PIDController(rtol=self.rtol, atol=self.atol)
 
     def make_adjoint(self, duration=None):
         if self.adjoint == "recursive":
@@ -103,12 +118,13 @@ def solve(model: Model, load, y0: State, t_save: tuple, t1, settings: SolverSett
         settings.make_solver(),
         t0=0.0,
         t1=t1,
-        dt0=settings.dt0,
+        dt0=settings.step if settings.step is not None else settings.dt0,
         y0=flat0,
         args=(model, load, minv, unravel),
         saveat=saveat,
-        stepsize_controller=diffrax.PIDController(rtol=settings.rtol, atol=settings.atol),
-        max_steps=max_steps,
+        stepsize_controller=settings.make_controller(),
+        max_steps=max_steps if settings.step is None or not isinstance(t1, (int, float))
+        else max(max_steps, int(t1 / settings.step) + 16),
         progress_meter=settings.make_progress_meter(),
         adjoint=settings.make_adjoint(t1),
         throw=False,
