@@ -17,6 +17,7 @@ def test_there_are_notebooks():
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=[p.stem for p in NOTEBOOKS])
 def test_notebook_runs(path, tmp_path, monkeypatch):
     monkeypatch.setenv("FPVJAX_NOTEBOOK_QUICK", "1")
+    monkeypatch.delenv("MPLBACKEND", raising=False)  # CI sets Agg; the kernel must use its inline backend to show plots
     nb = nbformat.read(path, as_version=4)
     client = NotebookClient(nb, timeout=900, kernel_name="python3", resources={"metadata": {"path": str(tmp_path)}})
     client.execute()
