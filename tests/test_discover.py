@@ -8,6 +8,7 @@ an effect outside the library, the reference study's situation).
 """
 
 import json
+
 import math
 
 import equinox as eqx
@@ -137,6 +138,18 @@ def test_parse_effect_units_and_errors(array):
         parse_effect("pulley_friction:2mN", array)
 
 
+def test_discover_cli_bad_input(tmp_path, capsys):
+    from fpvjax.cli._main import main
+
+    assert main(["discover", "--measured", str(tmp_path / "missing.nc"), "--json"]) == 2
+    assert "does not exist" in capsys.readouterr().err
+    (tmp_path / "a.nc").write_bytes(b"")
+    assert main(["discover", "--measured", str(tmp_path / "a.nc"), "--candidates", "drag,cubic_mooring"]) == 2
+    assert "unknown effect(s) ['drag']" in capsys.readouterr().err
+    assert main(["discover", "--measured", str(tmp_path / "a.nc"), "--report", str(tmp_path / "r")]) == 2
+    assert "--report needs held-out runs" in capsys.readouterr().err
+
+
 def test_particle_velocity_is_airy_at_the_float_centre(array, db):
     """u = a w cosh k(z+h)/sinh kh cos(w t - k x), w = -a w sinh k(z+h)/sinh kh sin(w t - k x) at z = -d/2."""
     from fpvjax.hydro import wavenumber
@@ -160,19 +173,28 @@ def test_particle_velocity_is_airy_at_the_float_centre(array, db):
 
 
 def test_synth_cli_hides_a_library_effect(tmp_path, capsys):
-    """``fpvjax synth --effect`` puts the effect into the truth and records it."""
+    """``fpvjax synth --effect`` puts the effect into the truth and records it.  (The candidates are named in the
+    discovery tests' order at the discovery tests' length, so this truth shares their compiled solve.)"""
     from fpvjax.cli._main import main
     from fpvjax.io import read_run
 
     out = tmp_path / "run.nc"
-    argv = ["synth", "--case", "WR3", "--duration", "1.0", "--seed", "3", "--effect", "pulley_friction:friction_force=2mN",
-            "--effect", "cubic_mooring", "--out", str(out), "--json"]
+    effects = ["pulley_friction:friction_force=2mN" if c == "pulley_friction" else c for c in CANDIDATES]
+    argv = ["synth", "--case", "WR5", "--duration", str(DURATION), "--seed", "3", "--param", "damping.quadratic.surge=4.5",
+            *[a for e in effects for a in ("--effect", e)], "--out", str(out), "--json"]
     assert main(argv) == 0
     summary = json.loads(capsys.readouterr().out)
-    assert summary["truth"]["hidden_elements"] == ["effect.pulley_friction", "effect.cubic_mooring"]
-    truth = read_run(out).attrs["truth"]["parameters"]
+    assert summary["truth"]["hidden_elements"] == [f"effect.{c}" for c in CANDIDATES]
+    run = read_run(out)
+    truth = run.attrs["truth"]["parameters"]
     assert truth["effect.pulley_friction.friction_force"] == pytest.approx(2e-3)
     assert truth["effect.cubic_mooring.cubic_stiffness"] == 0.0
+    # The same truth made through the library function gives the same record.
+    from fpvjax.discover import synthetic_run
+
+    again = synthetic_run("WR5", {"pulley_friction": {"friction_force": 2e-3}}, candidates=CANDIDATES, duration=DURATION,
+                          seed=3, params=TRUTH_DAMPING)
+    np.testing.assert_allclose(run.channel("line1_tension")[1], again.channel("line1_tension")[1], rtol=0, atol=1e-12)
     assert main(["synth", "--case", "WR3", "--effect", "friction", "--out", str(out)]) == 2
     assert "unknown effect 'friction'" in capsys.readouterr().err
 
@@ -222,10 +244,23 @@ def scenario(hidden, db, *, seed=0, train=TRAIN, holdout=HOLDOUT, extra=None):
     return tr, ho
 
 
+def noise_floor(result, hidden, base=TRUTH_DAMPING) -> float:
+    """Held-out error of the true model (the hidden values and the truth's damping; offsets re-fitted)."""
+    from fpvjax.discover._fit import heldout
+
+    p = result.problem
+    x = result.fits[-1].x.copy()
+    for name, value in {**base, **{f"effect.{e}.{k}": v for e, params in hidden.items() for k, v in params.items()}}.items():
+        i = p.names.index(name)
+        prm = p.params[i]
+        x[i] = math.log(value / prm.initial) if prm.transform == "log" else (value - prm.initial) / prm.scale
+    return heldout(p, x).error
+
+
 def _check_found(result, name, truth: dict, *, tol=0.15):
     """The first effect is ``name``, its parameters within ``tol`` of the truth, the held-out error halved
-    (or within 1.5x the noise floor)."""
-    d = result if isinstance(result, dict) else result.to_dict()
+    or within 1.5x the noise floor (the true model's held-out error)."""
+    d = result.to_dict()
     assert d["steps"], f"nothing found; ranking {[(s['effect'], s['score']) for s in d['ranking']]}"
     step = d["steps"][0]
     assert step["effect"] == name, [(s["effect"], s["score"]) for s in d["ranking"]]
@@ -234,13 +269,13 @@ def _check_found(result, name, truth: dict, *, tol=0.15):
         assert abs(got["value"] - value) <= tol * abs(value), (pname, got, value)
         assert got["std_error"] > 0
     before, after = d["base"]["heldout_error"], d["final"]["heldout_error"]
-    assert after <= 0.5 * before or after <= 1.5 * NOISE_FLOOR, (before, after)
-    return step, before, after
+    floor = noise_floor(result, {name: truth})
+    assert after <= 0.5 * before or after <= 1.5 * floor, (before, after, floor)
+    return step, before, after, floor
 
 
-#: Normalised RMS held-out error of the true model on these runs (measured: 0.062-0.074 over the hidden-effect
-#: scenarios once the effect is found and the residuals are white): 5 % sensor noise on every channel plus the
-#: load cell's rounding on tension channels whose spread is only a few 0.2 mN steps.
+#: Normalised RMS held-out error of the true model on these runs (measured 0.05-0.075): 5 % sensor noise on every
+#: channel plus the load cell's rounding on tension channels whose spread is only a few 0.2 mN steps.
 NOISE_FLOOR = 0.075
 
 
@@ -260,9 +295,13 @@ def test_discover_cli_finds_hidden_pulley_friction(db, tmp_path, capsys):
             "--report", str(tmp_path / "report"), "--json"]
     assert main(argv) == 0
     d = json.loads(capsys.readouterr().out)
-    step, before, after = _check_found(d, "pulley_friction", hidden["pulley_friction"])
-    assert step["delta_bic"] < 0 and d["ranking"][0]["effect"] == "pulley_friction"
-    assert {s["effect"] for s in d["ranking"]} == set(CANDIDATES)
+    step = d["steps"][0]
+    assert step["effect"] == "pulley_friction" and d["ranking"][0]["effect"] == "pulley_friction"
+    got = step["parameters"]["effect.pulley_friction.friction_force"]
+    assert abs(got["value"] - 2.0e-3) <= 0.15 * 2.0e-3 and got["std_error"] > 0
+    before, after = d["base"]["heldout_error"], d["final"]["heldout_error"]
+    assert after <= 0.5 * before, (before, after)
+    assert step["delta_bic"] < 0 and {s["effect"] for s in d["ranking"]} == set(CANDIDATES)
     summary = (tmp_path / "report" / "summary.md").read_text()
     assert "### Step 1: pulley_friction" in summary
     for name in ("overlay.png", "residual_spectra.png", "channel_errors.png", "steps.png", "result.json"):
@@ -305,8 +344,9 @@ def test_each_hidden_effect_is_named_first(db, name):
 
     tr, ho = scenario({name: HIDDEN[name]}, db, seed=2)
     result = discover(tr, ho, candidates=CANDIDATES, db=db)
-    step, before, after = _check_found(result, name, HIDDEN[name])
-    print(f"{name}: {step['parameters']}; held-out {before:.4g} -> {after:.4g}; later steps {result.effects[1:]}")
+    step, before, after, floor = _check_found(result, name, HIDDEN[name])
+    print(f"{name}: {step['parameters']}; held-out {before:.4g} -> {after:.4g} (true model {floor:.4g}); "
+          f"later steps {result.effects[1:]}")
 
 
 @pytest.mark.slow

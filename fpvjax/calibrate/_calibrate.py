@@ -51,7 +51,7 @@ def calibrate(runs, fit, *, method: str = "lm", progress: bool = False, measure_
         waves: per run (dict by label, list, or one for all): a wave, or ``"measured"`` to replay
             the run's ``wave_elevation``; default the run's regular-wave attributes or its case.
         cases_file: TOML with extra case definitions.
-        grid_rate: simulation output rate [Hz] interpolated onto the measured times (default 200).
+        grid_rate: simulation output rate [Hz] interpolated onto the measured times (default 400).
         max_time_offset: simulated margin beyond the record [s] (default 0.1).
         max_frequency: top of the spectral loss's band [Hz] (default 5).
         settings: :class:`fpvjax.sim.SolverSettings`.

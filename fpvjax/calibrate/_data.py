@@ -199,14 +199,15 @@ def start_offset(label: str, run: Run, case: LoadCase, n_bodies: int) -> np.ndar
     return q0
 
 
-def select_channels(label: str, run: Run, produced: list[str], channels=None) -> tuple[list[str], bool]:
-    """Channel names for the loss: ``channels`` (names or glob patterns) or every channel the model produces."""
+def select_channels(label: str, run: Run, produced: list[str], channels=None) -> tuple[list[str], set]:
+    """Channel names for the loss: ``channels`` (names or glob patterns) or every channel the model produces,
+    and the set of channels named exactly (a constant one of those is an error; one matched by a pattern is skipped)."""
     available = [n for n in run.names if n in produced]
     if channels is None:
         if not available:
             raise CalibrationError(f"run {label!r} has no channel the model produces (it has {list(run.names)}).")
-        return available, False
-    out = []
+        return available, set()
+    out, exact = [], set()
     for pattern in [channels] if isinstance(channels, str) else channels:
         hits = [n for n in available if fnmatch.fnmatchcase(n, pattern)] if any(c in pattern for c in "*?[") else \
             ([pattern] if pattern in available else [])
@@ -215,7 +216,9 @@ def select_channels(label: str, run: Run, produced: list[str], channels=None) ->
                 f"run {label!r} has no channel {pattern!r}, which the loss needs (its channels: "
                 f"{', '.join(run.names)}). Suggested solution: fit channels the run has, or give a run that measured it.")
         out += [h for h in hits if h not in out]
-    return out, True
+        if not any(c in pattern for c in "*?["):
+            exact.add(pattern)
+    return out, exact
 
 
 def weight_of(name: str, weights) -> float:
@@ -256,7 +259,7 @@ def prepare_run(label: str, run: Run, base_model, *, params=None, channels=None,
                                    "(t_start, t_end) or drop the channel.")
         spread = float(np.std(x[mask]))
         if not spread > 1e-12 * max(1.0, float(np.max(np.abs(x[mask])))):
-            if explicit:
+            if name in explicit:
                 raise CalibrationError(f"run {label!r}: channel {name!r} is constant in the window (spread 0), so it cannot "
                                        "be normalised. Suggested solution: drop it from the fitted channels.")
             excluded.append(name)

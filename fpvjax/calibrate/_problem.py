@@ -105,7 +105,7 @@ class CalibrationProblem:
 
     def __init__(self, runs, fit, *, array=None, model=None, db=None, params=None, initial=None, bounds=None, transforms=None,
                  scales=None, channels=None, weights=None, loss="time", t_start=None, t_end=None, fit_time_offset=True,
-                 waves=None, cases_file=None, mooring="quasi-static", grid_rate=200.0, max_time_offset=0.1,
+                 waves=None, cases_file=None, mooring="quasi-static", grid_rate=400.0, max_time_offset=0.1,
                  max_frequency=5.0, settings: SolverSettings | None = None):
         from ..array import default_array
         from ..hydro import load_database

@@ -11,9 +11,11 @@ offsets :math:`\tau_k`, the residual of run :math:`k`, channel :math:`c`, sample
     \qquad a_{kci} = \frac{m_{kci}}{s_{kc}} \sqrt{\frac{w_c}{N_{kc} W}},
 
 with :math:`\hat x` the simulation on a uniform grid interpolated by Catmull-Rom
-cubic convolution (Keys 1981, :math:`a = -1/2`; error :math:`O(h^3)`, about
-:math:`10^{-5}` of the amplitude at the 200 Hz default grid for a 1 s wave, and
-:math:`C^1` in :math:`\tau`), :math:`y` the measured value, :math:`m` the mask (finite
+cubic convolution (Keys 1981, :math:`a = -1/2`; :math:`O(h^3)`, :math:`C^1` in
+:math:`\tau`).  The default grid is 400 Hz: the floats' yaw carries rope-mode content
+near 16 Hz, which a 200 Hz grid interpolates 12 % wrong (a normalised misfit of 0.014
+on that channel in a noise-free surge decay, enough to bias a fit); at 400 Hz the
+worst channel's misfit is 1e-4, at 800 Hz 1e-6, :math:`y` the measured value, :math:`m` the mask (finite
 sample inside the window), :math:`s` the channel's spread, :math:`w_c` its weight,
 :math:`N` its usable samples and :math:`W` the sum of the weights, so that
 :math:`\sum r^2` is the weighted mean over channels of the normalised mean squared

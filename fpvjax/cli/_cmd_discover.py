@@ -19,6 +19,7 @@ def register(sub):
     p.add_argument("--min-gain", type=float, default=0.05, help="relative held-out error reduction an effect must bring "
                                                                 "(default 0.05)")
     p.add_argument("--max-steps", type=int, default=3, help="most effects to add (default 3)")
+    p.add_argument("--refine", type=int, default=2, help="leading candidates fitted fully at each step (default 2)")
     p.add_argument("--t-start", type=float, help="start of the fitted window [s] (default: one wave period)")
     p.add_argument("--learned", action="store_true", help="if no library effect fits a non-white residual, train the "
                                                           "learned correction and regress it onto the library")
@@ -44,10 +45,13 @@ def run(args):
         raise CliError(f"--min-gain must be a fraction in [0, 1), got {args.min_gain}.")
     if args.max_steps < 1:
         raise CliError(f"--max-steps must be at least 1, got {args.max_steps}.")
+    if args.refine < 1:
+        raise CliError(f"--refine must be at least 1, got {args.refine}.")
     if args.report and not args.holdout:
         raise CliError("--report needs held-out runs to show the gap on: add --holdout RUN.nc.")
     result = discover(list(args.measured), list(args.holdout), candidates=candidates, fit_parameters=fit,
-                      min_gain=args.min_gain, max_steps=args.max_steps, learned=args.learned, array=array_from(args.array),
+                      min_gain=args.min_gain, max_steps=args.max_steps, n_refine=args.refine, learned=args.learned,
+                      array=array_from(args.array),
                       t_start=args.t_start, progress=not args.json)
     out = result.to_dict()
     if args.report:

@@ -13,11 +13,14 @@ offset (a nuisance of the recording, fitted by Gauss-Newton on the interpolation
 no extra simulation); the error is :math:`\sqrt{\sum r^2}` over the held-out rows, the
 normalised RMS error averaged over held-out channels.
 
-Information criterion (Gaussian, one variance per channel and run, profiled out):
-:math:`\mathrm{BIC} = \sum_b N_b \ln(\mathrm{RSS}_b / N_b) + k \ln N`, with the
-:math:`k` freed model parameters (offsets are counted too, but are the same in every
-comparison).  It assumes white residuals; because a missing effect leaves correlated
-residuals, acceptance also asks for a held-out gain (:mod:`._workflow`).
+Information criterion: the likelihood of the residuals the fit minimises (each channel
+normalised by its spread and weighted equally, so one common variance, profiled out),
+:math:`\mathrm{BIC} = N \ln(\sum r^2 / N) + k \ln N` with the :math:`k` freed model
+parameters (the offsets are the same in every comparison).  A per-channel variance would
+let the many motion channels veto an effect that fixes the tensions while the other
+missing effect still spoils the motions.  The BIC assumes white residuals; because a
+missing effect leaves correlated residuals, acceptance also asks for a held-out gain
+(:mod:`._workflow`).
 """
 
 from __future__ import annotations
@@ -117,13 +120,9 @@ class Fit:
 
 
 def information(residuals, block_id, k: int) -> float:
-    """BIC of residuals with one variance per block (module doc)."""
-    good = block_id >= 0
-    r, b = residuals[good], block_id[good]
-    _, inv = np.unique(b, return_inverse=True)
-    rss = np.bincount(inv, weights=r * r)
-    n = np.bincount(inv)
-    return float(np.sum(n * np.log(np.maximum(rss / n, 1e-300))) + k * math.log(r.size))
+    """BIC of the fitted (normalised, channel-weighted) residuals with one common variance (module doc)."""
+    r = residuals[block_id >= 0]
+    return float(r.size * math.log(max(float(r @ r) / r.size, 1e-300)) + k * math.log(r.size))
 
 
 def fit(problem, active, x_start, *, max_iterations: int = 8, ftol: float = 1e-4, progress: bool = False,

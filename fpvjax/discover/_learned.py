@@ -191,8 +191,8 @@ class LearnedResult:
                 "terms": self.terms, "named": self.named, "summary": self.summary}
 
 
-def learned_correction(problem, current, held, *, width: int = 16, depth: int = 2, steps: int = 60,
-                       learning_rate: float = 3e-3, seed: int = 0, progress: bool = False) -> LearnedResult:
+def learned_correction(problem, current, held, *, width: int = 16, depth: int = 2, steps: int = 80,
+                       learning_rate: float = 1e-2, seed: int = 0, progress: bool = False) -> LearnedResult:
     """Train the learned force on the training runs at the current fit, evaluate it held out, and name it
     by sparse regression onto the library (module doc)."""
     import optax

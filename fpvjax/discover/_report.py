@@ -73,9 +73,11 @@ def summary_markdown(result, errors_before: dict, errors_after: dict) -> str:
     lines += ["## Name and add", ""]
     if d["ranking"]:
         lines += ["Ranking at the first step (linearised joint fit; score = predicted held-out error):", "",
-                  "| effect | score | dBIC | fitted (linearised) |", "| --- | --- | --- | --- |"]
+                  "| effect | score | held-out error fitted | explained | dBIC | fitted (linearised) |",
+                  "| --- | --- | --- | --- | --- | --- |"]
         for s in d["ranking"]:
-            lines.append(f"| {s['effect']} | {s['score']:.4g} | {s['delta_bic']:.4g} | "
+            lines.append(f"| {s['effect']} | {s['score']:.4g} | {_fmt(s['refitted_heldout_error'])} | "
+                         f"{100 * s['explained_fraction']:.0f} % | {s['delta_bic']:.4g} | "
                          + ", ".join(f"{k.rsplit('.', 1)[1]} = {v:.4g}" for k, v in s["parameters"].items()) + " |")
         lines.append("")
     for i, s in enumerate(d["steps"], 1):

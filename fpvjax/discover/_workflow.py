@@ -11,9 +11,9 @@ r"""The discrepancy workflow: compare, locate, name, add and show, by greedy for
    it); the step predicts its training BIC and its held-out error (the held-out
    Jacobian at the current model, held-out offsets re-fitted).  Candidates are ranked by
    predicted held-out error (cross-validated loss).
-4. **Add**: the best candidate is fitted fully (Levenberg-Marquardt with the base
-   parameters, the effects chosen so far and the offsets) and judged by its *actual*
-   held-out error.  It is kept when it earns its parameters: the held-out error falls by
+4. **Add**: the ``n_refine`` leading candidates (default 2) are fitted fully
+   (Levenberg-Marquardt with the base parameters, the effects chosen so far and the
+   offsets) and judged by their *actual* held-out error; the best one is the step's.  It is kept when it earns its parameters: the held-out error falls by
    at least ``min_gain`` (relative) **and** the training BIC falls.  Then repeat from 3,
    until no candidate earns its parameters, the residuals are white, or ``max_steps``.
 
@@ -39,17 +39,25 @@ LOG = logging.getLogger("fpvjax.discover")
 
 @dataclass
 class Score:
-    """A candidate's linearised score at one step."""
+    """A candidate's linearised score at one step.
+
+    ``explained`` is the fraction of the training residual's energy the candidate's force
+    (through the model's dynamics, jointly with the base parameters) accounts for: the
+    correlation of the residual with that regressor.
+    """
 
     effect: str
     parameters: dict
     delta_bic: float
     heldout_error: float
     training_error: float
+    explained: float = 0.0
+    refitted_heldout_error: float | None = None
 
     def to_dict(self) -> dict:
         return {"effect": self.effect, "score": self.heldout_error, "delta_bic": self.delta_bic,
-                "training_error": self.training_error, "parameters": self.parameters}
+                "training_error": self.training_error, "explained_fraction": self.explained,
+                "refitted_heldout_error": self.refitted_heldout_error, "parameters": self.parameters}
 
 
 @dataclass
@@ -142,7 +150,8 @@ def screen(problem, current, held, remaining) -> list[Score]:
         x = current.x.copy()
         x[: problem.n_params] += step
         params = problem.values(x, [problem.names[i] for i in extra])
-        scores.append(Score(name, params, d_bic, math.sqrt(total) if hold else math.nan, math.sqrt(float(rn @ rn))))
+        explained = 1.0 - float(rn @ rn) / max(float(r @ r), 1e-300)
+        scores.append(Score(name, params, d_bic, math.sqrt(total) if hold else math.nan, math.sqrt(float(rn @ rn)), explained))
     key = (lambda s: s.heldout_error) if hold else (lambda s: s.delta_bic)
     return sorted(scores, key=key)
 
@@ -180,7 +189,8 @@ def _signature_of(problem, f, held) -> dict:
 
 
 def discover(train, holdout=(), *, candidates=None, fit_parameters=("damping.quadratic.surge",), min_gain: float = 0.05,
-             max_steps: int = 3, base_iterations: int = 8, refine_iterations: int = 6, problem: DiscoveryProblem | None = None,
+             max_steps: int = 3, base_iterations: int = 8, refine_iterations: int = 6, n_refine: int = 2,
+             problem: DiscoveryProblem | None = None,
              learned: bool = False, progress: bool = False, **problem_kwargs) -> DiscoveryResult:
     """Find, name and add the effects the model is missing (module doc).
 
@@ -191,6 +201,7 @@ def discover(train, holdout=(), *, candidates=None, fit_parameters=("damping.qua
         min_gain: relative held-out error reduction an effect must bring (default 5 %).
         max_steps: most effects to add.
         base_iterations, refine_iterations: Levenberg-Marquardt iterations of the base and the candidate fits.
+        n_refine: leading candidates (by the linearised screen) fitted fully at each step; the best held-out wins.
         problem: a ready :class:`DiscoveryProblem` (then ``train``, ``holdout`` and problem arguments are unused).
         learned: when no library effect earns its place but the residual is not white, train the learned
             correction (:func:`fpvjax.discover.learned_correction`) and regress it onto the library.
@@ -223,10 +234,6 @@ def discover(train, holdout=(), *, candidates=None, fit_parameters=("damping.qua
         best = ranking[0]
         predicted = best.heldout_error if held is not None else best.training_error
         LOG.info("name: best candidate %s (predicted held-out error %.4g, dBIC %.4g)", best.effect, predicted, best.delta_bic)
-        extra = list(problem.candidate_index[best.effect])
-        x_start = current.x.copy()
-        for i, name in zip(extra, best.parameters):
-            x_start[i] = best.parameters[name] / problem.params[i].scale
         white = sig["whiteness"]["white"]
         if predicted > err * (1.0 - (1.0 if white else 0.5) * min_gain):
             why = ("the residuals are white and no candidate promises min_gain" if white
@@ -234,9 +241,23 @@ def discover(train, holdout=(), *, candidates=None, fit_parameters=("damping.qua
             rejected = Step(best.effect, {n: {"value": v} for n, v in best.parameters.items()}, best.heldout_error, err,
                             predicted, best.delta_bic, False, why, ranking)
             break
-        refined = fit(problem, current.active + extra, x_start, max_iterations=refine_iterations, progress=progress)
-        held_new = heldout(problem, refined.x) if held is not None else None
-        err_new = held_new.error if held_new is not None else refined.error
+        # The linearisation at the neutral value underestimates strongly nonlinear effects (friction: the
+        # first Gauss-Newton step predicted a third of the gain the fit then found), so the leading
+        # candidates are all fitted fully and judged by their actual held-out error.
+        trials = []
+        for cand in ranking[:max(1, n_refine)]:
+            extra = list(problem.candidate_index[cand.effect])
+            x_start = current.x.copy()
+            for i, name in zip(extra, cand.parameters):
+                x_start[i] = cand.parameters[name] / problem.params[i].scale
+            refined = fit(problem, current.active + extra, x_start, max_iterations=refine_iterations, progress=progress)
+            held_new = heldout(problem, refined.x) if held is not None else None
+            err_new = held_new.error if held_new is not None else refined.error
+            LOG.info("name: %s fitted: held-out error %.4g, dBIC %.4g", cand.effect, err_new, refined.bic - current.bic)
+            trials.append((err_new, cand, extra, refined, held_new))
+        err_new, best, extra, refined, held_new = min(trials, key=lambda item: item[0])
+        for trial_error, trial, *_ in trials:
+            trial.refitted_heldout_error = trial_error
         d_bic = refined.bic - current.bic
         sig_new = _signature_of(problem, refined, held_new)
         step = Step(best.effect, _param_table(problem, refined, [problem.names[i] for i in extra]), err_new, err, err_new,
