@@ -33,7 +33,7 @@ def default_max_steps(duration: float) -> int:
 
 
 def channels(model, load, t_motion, t_tension, *, duration: float, settings: SolverSettings | None = None,
-             max_steps: int | None = None, q0=None, v0=None, from_rest: bool = True):
+             max_steps: int | None = None, q0=None, v0=None, from_rest: bool = True, static=None):
     """Channels of one simulated run, pure and differentiable.
 
     Args:
@@ -43,6 +43,9 @@ def channels(model, load, t_motion, t_tension, *, duration: float, settings: Sol
         duration: end time [s] (a Python float).
         q0, v0: offsets from the static position and initial velocities (nbody, 6).
         from_rest: start from the static equilibrium (solved inside, differentiably).
+        static: with ``from_rest``, a precomputed ``(q_static, element states)`` of this model
+            (:func:`fpvjax.sim._statics.static_state`), used instead of solving inside (lets a caller
+            solve the statics of a batch apart from its time integration).
     Returns:
         (dict name -> (nt,) array, diffrax result code).
     """
@@ -51,7 +54,7 @@ def channels(model, load, t_motion, t_tension, *, duration: float, settings: Sol
     nb = model.n_bodies
     q_static, elements = jnp.zeros((nb, 6)), None
     if from_rest and model.forces:
-        q_static, elements, _ = static_state(model)
+        q_static, elements = static if static is not None else static_state(model)[:2]
     q_start = q_static + (0.0 if q0 is None else jnp.asarray(q0))
     y0 = with_element_states(model.initial_state(q_start, v0), elements)
     (motion, tension), result, _ = solve(model, load, y0, (jnp.asarray(t_motion), jnp.asarray(t_tension)),

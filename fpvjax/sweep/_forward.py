@@ -2,15 +2,16 @@ r"""The batched forward map of a sweep, sharded over the devices of a mesh.
 
 One member is :func:`fpvjax.sim.channels` of the model with the swept leaves set
 (:func:`fpvjax.model.set_parameters`, inside JAX, so the same function is
-differentiable).  A chunk is ``jax.vmap`` over members, its batch axis split across
-the devices of a one-axis :class:`jax.sharding.Mesh` (axis ``"batch"``): values and
-batched loads are placed with ``NamedSharding(mesh, P("batch"))``, the model is
-replicated, and XLA's SPMD partitioner splits the batched ``while`` loop of the
-solver.  The loop's stopping test then spans the whole chunk, so every device runs
-until the slowest member of the chunk ends (the price of one program; per-device
-loops with ``jax.shard_map`` would avoid it, but lineax's linear solves inside the
-static Newton solve compare shapes together with their shard_map sharding and
-refuse to trace there, JAX 0.10 / lineax 0.0.8).
+differentiable).  A chunk is ``jax.vmap`` over members.  On one device that is the
+whole program.  Over several devices (a one-axis :class:`jax.sharding.Mesh`, axis
+``"batch"``; values and batched loads placed with ``NamedSharding(mesh, P("batch"))``,
+the model replicated) it runs in two parts: the members' static equilibria (an
+optimistix Newton solve with lineax linear solves, which do not trace under
+``shard_map``) are solved for the whole chunk by XLA's SPMD partitioner, then the time
+integration runs under ``jax.shard_map``: one batched solver loop per device over that
+device's members, each stopping on its own.  (A single SPMD-partitioned loop would test
+the stopping rule of the whole chunk at every step, a collective per solver step; on
+CPU host devices that did not finish at 32 members per device.)
 
 Memory of a chunk (per device): the executable's own accounting after compilation
 (``Compiled.memory_analysis()``: arguments + outputs + temporaries, the loop carry
@@ -45,7 +46,7 @@ from jax.sharding import Mesh, NamedSharding, PartitionSpec as P
 from ..array import DOF_NAMES
 from ..model import set_parameters
 from ..sim import SolverSettings, channels
-from ..sim._statics import static_solve
+from ..sim._statics import static_solve, static_state
 
 #: Working copies of the solver state per member in the memory estimate (see the module docstring).
 STATE_COPIES = 128
@@ -78,22 +79,39 @@ def _ropes(model):
     return next((e for e in model.forces if hasattr(e, "rope_names") and hasattr(e, "_geometry")), None)
 
 
-def member_channels(model, load, values, t_motion, t_tension, q0, v0, config: ForwardConfig):
+def _member_model(model, values, config: ForwardConfig):
+    return set_parameters(model, {n: values[j] for j, n in enumerate(config.names)}) if config.names else model
+
+
+def member_static(model, values, config: ForwardConfig):
+    """The static state ``(q, element states)`` one member starts from (None when it does not start at rest)."""
+    m = _member_model(model, values, config)
+    if not (config.from_rest and m.forces):
+        return None
+    q, elements, _ = static_state(m)
+    return q, elements
+
+
+def member_channels(model, load, values, t_motion, t_tension, q0, v0, config: ForwardConfig, static=None):
     """Channels of one member (dict name -> (nt,)) and its diffrax result code.
 
     Adds ``wave_elevation`` at the motion times (as :func:`fpvjax.sim.simulate` does) and,
-    with ``config.rope_lengths``, the length of every rope from the float motions.
+    with ``config.rope_lengths``, the length of every rope from the float motions.  ``static``:
+    the member's precomputed :func:`member_static` (else solved here).
     """
-    m = set_parameters(model, {n: values[j] for j, n in enumerate(config.names)}) if config.names else model
+    m = _member_model(model, values, config)
     out, result = channels(m, load, t_motion, t_tension, duration=config.duration, settings=config.settings,
-                           max_steps=config.max_steps, q0=q0, v0=v0, from_rest=config.from_rest)
+                           max_steps=config.max_steps, q0=q0, v0=v0, from_rest=config.from_rest, static=static)
     out = dict(out)
     if load is not None:
         out["wave_elevation"] = jax.vmap(load.elevation)(t_motion)
     ropes = _ropes(m) if config.rope_lengths else None
     if ropes is not None:
         nb = m.n_bodies
-        q_static = static_solve(m)[0] if (config.from_rest and m.forces) else jnp.zeros((nb, 6))
+        if not (config.from_rest and m.forces):
+            q_static = jnp.zeros((nb, 6))
+        else:
+            q_static = static[0] if static is not None else static_solve(m)[0]
         rel = jnp.stack([jnp.stack([out[f"body{i + 1}_{d}"] for d in DOF_NAMES], axis=-1) for i in range(nb)], axis=1)
         q = rel + q_static[None]
         lengths = jax.vmap(lambda qi: ropes._geometry(qi, jnp.zeros_like(qi), m)[0])(q)
@@ -107,13 +125,28 @@ def run_chunk(model, loads, values, t_motion, t_tension, q0, v0, config: Forward
     """Channels of a chunk of members: vmap over the leading axis of ``values`` (and of ``loads``
     when ``config.load_batched``), that axis split over ``mesh``; the chunk size must be a multiple
     of the mesh size.  Returns (dict name -> (n, nt), result codes (n,))."""
+    load_axis = 0 if config.load_batched else None
+    if mesh.size == 1:
+        one = lambda load, v: member_channels(model, load, v, t_motion, t_tension, q0, v0, config)  # noqa: E731
+        return jax.vmap(one, in_axes=(load_axis, 0))(loads, values)
     batch = NamedSharding(mesh, P(BATCH_AXIS))
     values = jax.lax.with_sharding_constraint(values, batch)
     if config.load_batched:
         loads = jax.lax.with_sharding_constraint(loads, batch)
-    one = lambda load, v: member_channels(model, load, v, t_motion, t_tension, q0, v0, config)  # noqa: E731
-    out = jax.vmap(one, in_axes=(0 if config.load_batched else None, 0))(loads, values)
-    return jax.lax.with_sharding_constraint(out, batch)
+    # The statics (optimistix Newton with lineax solves, which do not trace under shard_map) are solved for
+    # the whole chunk by the SPMD partitioner; the time integration then runs as one loop per device
+    # (shard_map), so no device waits for another's members and no collective runs per solver step.
+    statics = jax.vmap(lambda v: member_static(model, v, config))(values)
+
+    def local(loads_l, values_l, statics_l):
+        one = lambda load, v, st: member_channels(model, load, v, t_motion, t_tension, q0, v0, config,  # noqa: E731
+                                                 static=st)
+        return jax.vmap(one, in_axes=(load_axis, 0, 0))(loads_l, values_l, statics_l)
+
+    spec = P(BATCH_AXIS)
+    sharded = jax.shard_map(local, mesh=mesh, in_specs=(spec if config.load_batched else P(), spec, spec),
+                            out_specs=spec, check_vma=False)
+    return sharded(loads, values, statics)
 
 
 def make_mesh(devices=None) -> Mesh:
