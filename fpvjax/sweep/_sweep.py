@@ -234,7 +234,7 @@ def sweep(model_or_case, values: dict, *, mode: str = "grid", case=None, duratio
 
 
 def _run_local(job, chunk, devices, progress):
-    from tqdm.auto import tqdm
+    from tqdm import tqdm  # the text bar on stderr (tqdm.auto warns in a notebook without ipywidgets, even disabled)
 
     # The next chunk is launched before the current one is summarised: JAX dispatches asynchronously, so
     # the host statistics (about 35 ms per member) overlap the devices' work on the next chunk.
