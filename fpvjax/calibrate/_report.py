@@ -14,6 +14,7 @@ import numpy as np
 from ..io import Run
 from ..io._runs import atomic_write
 from ._transforms import CalibrationError
+from .._json import strict as _strict
 
 #: Channels shown in the overlays when present in the fit, in this order (then the others).
 PREFERRED = ("body1_surge", "body1_heave", "body1_pitch", "body4_surge", "line1_tension", "line3_tension",
@@ -116,15 +117,3 @@ def write_report(result, directory, *, truth: dict | None = None, extra: dict | 
     plot_loss_history(result, plots[0])
     plots += plot_overlays(result, directory=directory)
     return {"json": json_path, "plots": plots}
-
-
-def _strict(x):
-    if isinstance(x, dict):
-        return {str(k): _strict(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_strict(v) for v in x]
-    if isinstance(x, float) and not math.isfinite(x):
-        return None
-    if isinstance(x, np.generic):
-        return _strict(x.item())
-    return x

@@ -7,6 +7,7 @@ import math
 import sys
 
 from ..array import default_array, load_array
+from .._json import strict as _strict
 
 
 class CliError(ValueError):
@@ -23,16 +24,6 @@ def emit(obj, as_json: bool, text: str):
         sys.stdout.write(json.dumps(_strict(obj)) + "\n")
     else:
         sys.stdout.write(text + "\n")
-
-
-def _strict(x):
-    if isinstance(x, dict):
-        return {str(k): _strict(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_strict(v) for v in x]
-    if isinstance(x, float) and not math.isfinite(x):
-        return None
-    return x
 
 
 def split_assignment(text: str, option: str = "--param") -> tuple[str, str]:

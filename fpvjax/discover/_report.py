@@ -111,7 +111,7 @@ def summary_markdown(result, errors_before: dict, errors_after: dict) -> str:
 
 def write_report(result, directory) -> list[Path]:
     """Write ``summary.md``, ``result.json`` and the plots into ``directory`` (created); returns the paths."""
-    from ..cli._common import _strict
+    from .._json import strict as _strict
     from ..plots._discover import plot_channel_errors, plot_discovery_overlay, plot_discovery_steps, plot_residual_spectra
 
     out = Path(directory)
