@@ -1,0 +1,231 @@
+"""Calibration benchmark: simulations to reach the optimum (gradient vs Nelder-Mead) and the joint WR1-WR9 fit.
+
+Usage::
+
+    python benchmarks/calibration.py            # full run (about 20-40 min on a shared 2-core CPU)
+    python benchmarks/calibration.py --quick    # smoke run: 2 parameters, short runs, JSON to /tmp
+
+The problems
+------------
+1. **Gradient vs Nelder-Mead.**  A degraded synthetic WR3 run (6 s, 5 % noise, 0.1 mN
+   load-cell steps, response lag 13 ms) of the reference 3x2 with quasi-static lines;
+   truth surge damping 3.2 N/(m/s)^2, straight / diagonal rope stiffness 160 / 115 N/m,
+   mooring spring 1.1 N/m; fit all four and the run's time offset (5 unknowns) from
+   8, 400, 250, 2.5 (2.2-2.5x off) and offset 0.  fpvjax: Levenberg-Marquardt on
+   forward-mode Jacobians.  Peer: ``scipy.optimize.minimize(method="Nelder-Mead",
+   adaptive=True)`` on the same loss, the same unconstrained vector (log-parameters,
+   offset / 10 ms) and the same start, initial simplex steps 0.5 (a factor 1.65 per
+   parameter, 5 ms), at most ``--nm-maxfev`` evaluations.
+   *Reached* means a loss within :math:`\\Delta\\chi^2 = 1` of the gradient fit's final
+   loss :math:`L^*`, i.e. :math:`L \\le L^*(1 + 1/(n - p))` with :math:`n` residuals: the
+   parameters are then within about one standard error of the optimum.  Simulations
+   are forward-equivalents: a forward counts 1, a Jacobian its measured cost (median
+   wall time of the Jacobians over the median of the forwards, same run).
+2. **Joint WR1-WR9 damping fit.**  Nine synthetic regular runs of ``--joint-duration``
+   (default 15 s; equal lengths, so one batched solve) with one truth (linear surge
+   damping 0.02 N/(m/s), quadratic 3.2 N/(m/s)^2); fit both, shared by all runs, plus
+   nine offsets, from 0.05 and 9.0.  Wall time of ``calibrate`` including compilation
+   (target < 5 min), and without (the same fit again on the warm cache).
+
+Prints a table and writes ``benchmarks/results/calibration.json`` (``--quick``:
+``/tmp/calibration_quick.json``).  Load averages are recorded (the CPU may be shared).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import statistics
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _machine import loadavg, machine_info as _machine_info  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+import fpvjax  # noqa: E402,F401  (float64)
+from fpvjax.calibrate import CalibrationProblem, calibrate, synthesize  # noqa: E402
+
+FOUR = ["damping.quadratic.surge", "ropes.straight.stiffness", "ropes.diagonal.stiffness", "mooring.spring_stiffness"]
+TRUTH = {"damping.quadratic.surge": 3.2, "ropes.straight.stiffness": 160.0, "ropes.diagonal.stiffness": 115.0,
+         "mooring.spring_stiffness": 1.1}
+START = {"damping.quadratic.surge": 8.0, "ropes.straight.stiffness": 400.0, "ropes.diagonal.stiffness": 250.0,
+         "mooring.spring_stiffness": 2.5}
+JOINT_FIT = ["damping.quadratic.surge", "damping.linear.surge"]
+JOINT_TRUTH = {"damping.quadratic.surge": 3.2, "damping.linear.surge": 0.02}
+JOINT_START = {"damping.quadratic.surge": 9.0, "damping.linear.surge": 0.05}
+TARGETS = {"nelder_mead_over_gradient_min": 10.0, "joint_fit_wall_s_max": 300.0}
+
+
+def code_info() -> dict:
+    import subprocess
+
+    def git(*a):
+        try:
+            return subprocess.run(["git", "-C", str(ROOT), *a], capture_output=True, text=True, timeout=10).stdout.strip()
+        except (OSError, subprocess.SubprocessError):
+            return None
+
+    dirty = git("status", "--porcelain", "--", "fpvjax")
+    return {"git_head": git("rev-parse", "HEAD"), "fpvjax_dirty": bool(dirty)}
+
+
+def machine() -> dict:
+    import diffrax
+    import equinox
+    import jax
+    import optax
+    import scipy
+
+    return _machine_info({"jax": jax.__version__, "diffrax": diffrax.__version__, "equinox": equinox.__version__,
+                          "optax": optax.__version__, "scipy": scipy.__version__, "numpy": np.__version__})
+
+
+def nelder_mead(problem, threshold: float, maxfev: int, log) -> dict:
+    from scipy.optimize import minimize
+
+    x0 = problem.x0
+    simplex = np.vstack([x0] + [x0 + 0.5 * np.eye(x0.size)[k] for k in range(x0.size)])
+    trace, best = [], [math.inf]
+    t0 = time.perf_counter()
+
+    def f(x):
+        value = problem.loss(x, count=False)
+        best[0] = min(best[0], value)
+        trace.append(best[0])
+        if len(trace) % 50 == 0:
+            log(f"    Nelder-Mead: {len(trace)} evaluations, best loss {best[0]:.8g} (target {threshold:.8g})")
+        return value
+
+    res = minimize(f, x0, method="Nelder-Mead", options={"initial_simplex": simplex, "maxfev": maxfev, "adaptive": True,
+                                                        "xatol": 1e-6, "fatol": 1e-12})
+    reached = next((k + 1 for k, v in enumerate(trace) if v <= threshold), None)
+    return {"evaluations": len(trace), "evaluations_to_reach": reached, "best_loss": float(min(trace)),
+            "final_values": problem.values(res.x), "message": str(res.message), "wall_s": time.perf_counter() - t0,
+            "trace_every_10": trace[::10]}
+
+
+def bench_peer(args, log) -> dict:
+    log("1. gradient (Levenberg-Marquardt) vs Nelder-Mead on the four-parameter WR3 problem")
+    names = FOUR[:2] if args.quick else FOUR
+    run = synthesize("WR3", params=TRUTH, duration=args.duration, noise_frac=0.05, seed=7, time_offset=0.013)
+    problem = CalibrationProblem(run, names, initial={k: START[k] for k in names})
+    t0 = time.perf_counter()
+    result = calibrate(run, names, problem=problem)
+    wall = time.perf_counter() - t0
+    for _ in range(args.repeats):  # more timings of both kinds for the cost ratio
+        problem.measure_costs(result.problem.x0)
+        problem.counters.forward.append(_timed(lambda: problem.forward(problem.x0, count=False)))
+        problem.counters.jacobian.append(_timed(lambda: problem.jacobian(problem.x0, count=False)))
+    cost = problem.counters.cost("jacobian")
+    n_rows = int(np.sum(problem.block_id >= 0))
+    p = problem.x0.size
+    threshold = result.loss_final * (1.0 + 1.0 / (n_rows - p))
+    sims = [h["counts"]["forward"] + cost * h["counts"]["jacobian"] for h in result.history]
+    reached = next(s for s, h in zip(sims, result.history) if h["loss"] <= threshold)
+    log(f"  LM: loss {result.loss_initial:.6g} -> {result.loss_final:.8g} in {result.iterations} iterations, "
+        f"{result.n_jacobian} Jacobians + {result.n_forward} forwards; Jacobian = {cost:.2f} forwards; "
+        f"{reached:.1f} forward-equivalents to reach the target; {wall:.1f} s with compilation")
+    log(f"  Nelder-Mead from the same start (at most {args.nm_maxfev} evaluations) ...")
+    nm = nelder_mead(problem, threshold, args.nm_maxfev, log)
+    ratio = (nm["evaluations_to_reach"] or math.inf) / reached
+    lower = nm["evaluations"] / reached if nm["evaluations_to_reach"] is None else None
+    log(f"  Nelder-Mead: {nm['evaluations']} evaluations, best loss {nm['best_loss']:.8g}, "
+        f"reached the target after {nm['evaluations_to_reach']} -> ratio "
+        f"{ratio if math.isfinite(ratio) else f'> {lower:.1f}'}")
+    return {
+        "problem": {"case": "WR3", "duration_s": args.duration, "truth": {k: TRUTH[k] for k in names},
+                    "start": {k: START[k] for k in names}, "fitted": names + ["time offset"], "n_residuals": n_rows,
+                    "noise_frac": 0.05, "time_offset_s": 0.013},
+        "gradient": {"method": "lm", "loss_initial": result.loss_initial, "loss_final": result.loss_final,
+                     "iterations": result.iterations, "n_jacobian": result.n_jacobian, "n_forward": result.n_forward,
+                     "jacobian_cost_forwards": cost, "forward_median_s": statistics.median(problem.counters.forward[1:]),
+                     "jacobian_median_s": statistics.median(problem.counters.jacobian[1:]),
+                     "simulations_to_reach": reached, "simulations_total": sims[-1] if sims else None,
+                     "wall_s_with_compile": wall, "fitted": result.parameters, "std_errors": result.std_errors},
+        "nelder_mead": nm,
+        "threshold_loss": threshold,
+        "ratio_nelder_mead_over_gradient": ratio if math.isfinite(ratio) else None,
+        "ratio_lower_bound": lower,
+    }
+
+
+def _timed(fn) -> float:
+    t0 = time.perf_counter()
+    fn()
+    return time.perf_counter() - t0
+
+
+def bench_joint(args, log) -> dict:
+    cases = ["WR1", "WR3", "WR5"] if args.quick else [f"WR{k}" for k in range(1, 10)]
+    log(f"2. joint damping fit over {', '.join(cases)} ({args.joint_duration:g} s each)")
+    t0 = time.perf_counter()
+    runs = [synthesize(c, params=JOINT_TRUTH, duration=args.joint_duration, seed=k) for k, c in enumerate(cases)]
+    synth = time.perf_counter() - t0
+    out = {"cases": cases, "duration_s": args.joint_duration, "truth": JOINT_TRUTH, "start": JOINT_START,
+           "synthesis_wall_s": synth, "loadavg_before": loadavg()}
+    for label in ("with_compile", "warm"):
+        t0 = time.perf_counter()
+        result = calibrate(runs, JOINT_FIT, initial=JOINT_START)
+        wall = time.perf_counter() - t0
+        out[label] = {"wall_s": wall, "iterations": result.iterations, "simulations": result.n_simulations,
+                      "n_jacobian": result.n_jacobian, "n_forward": result.n_forward, "loss_final": result.loss_final,
+                      "groups": [g.n_runs for g in result.problem.groups], "fitted": result.parameters,
+                      "std_errors": result.std_errors, "loadavg_after": loadavg()}
+        log(f"  {label}: {wall:.1f} s, {result.iterations} iterations, {result.n_simulations:.1f} simulation-equivalents; "
+            + ", ".join(f"{n} = {result.parameters[n]:.5g} +- {result.std_errors[n]:.2g}" for n in JOINT_FIT))
+    return out
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--quick", action="store_true", help="smoke run: two parameters, three joint cases, JSON to /tmp")
+    ap.add_argument("--duration", type=float, default=6.0, help="WR3 run length for problem 1 [s] (default 6)")
+    ap.add_argument("--joint-duration", type=float, default=None, help="run length of the joint fit [s] (default 15; quick 6)")
+    ap.add_argument("--nm-maxfev", type=int, default=None, help="Nelder-Mead evaluation limit (default 1500; quick 300)")
+    ap.add_argument("--repeats", type=int, default=3, help="extra timings of forward and Jacobian for the cost ratio")
+    ap.add_argument("--out", type=Path, default=None)
+    args = ap.parse_args(argv)
+    args.joint_duration = args.joint_duration or (6.0 if args.quick else 15.0)
+    args.nm_maxfev = args.nm_maxfev or (300 if args.quick else 1500)
+    out_path = args.out or (Path("/tmp/calibration_quick.json") if args.quick else ROOT / "benchmarks" / "results" / "calibration.json")
+
+    def log(msg):
+        print(msg, flush=True)
+
+    code = code_info()
+    log(f"fpvjax calibration benchmark, load average {loadavg()}; code {str(code['git_head'])[:10]}"
+        f"{' + uncommitted fpvjax changes' if code['fpvjax_dirty'] else ''}")
+    res = {"machine": machine(), "code": code, "quick": bool(args.quick), "targets": TARGETS, "loadavg_start": loadavg()}
+    res["gradient_vs_nelder_mead"] = bench_peer(args, log)
+    res["joint_fit"] = bench_joint(args, log)
+    res["loadavg_end"] = loadavg()
+    peer, joint = res["gradient_vs_nelder_mead"], res["joint_fit"]
+    ratio = peer["ratio_nelder_mead_over_gradient"]
+    ratio_text = f"{ratio:.1f}x" if ratio is not None else f"> {peer['ratio_lower_bound']:.1f}x (Nelder-Mead did not reach it)"
+    rows = [
+        ("gradient (LM): simulations to reach the optimum", f"{peer['gradient']['simulations_to_reach']:.1f}", ""),
+        ("  Jacobian cost (5 unknowns)", f"{peer['gradient']['jacobian_cost_forwards']:.2f} forwards", ""),
+        ("Nelder-Mead: evaluations to reach it", str(peer["nelder_mead"]["evaluations_to_reach"]), ""),
+        ("Nelder-Mead / gradient", ratio_text, f">= {TARGETS['nelder_mead_over_gradient_min']:g}x"),
+        (f"joint {joint['cases'][0]}-{joint['cases'][-1]} damping fit, wall (with compile)", f"{joint['with_compile']['wall_s']:.1f} s",
+         f"< {TARGETS['joint_fit_wall_s_max']:g} s"),
+        ("  warm (compiled)", f"{joint['warm']['wall_s']:.1f} s", ""),
+    ]
+    log("\n| quantity | measured | target |\n| --- | --- | --- |")
+    for r in rows:
+        log(f"| {r[0]} | {r[1]} | {r[2]} |")
+    out_path.parent.mkdir(parents=True, exist_ok=True)
+    out_path.write_text(json.dumps(res, indent=1, default=float) + "\n")
+    log(f"wrote {out_path}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
