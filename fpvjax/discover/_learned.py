@@ -208,13 +208,25 @@ def learned_correction(problem, current, held, *, width: int = 16, depth: int = 
     history, best, best_params = [], math.inf, params
     for it in tqdm(range(steps), desc="learned correction", file=sys.stderr, disable=not progress, leave=False):
         total, grads = 0.0, None
-        for k in problem.train_runs:
-            value, g = _loss_and_grad(params, static, u, problem.tau(current.x, k), problem.kernels[k], problem.drives[k])
-            total += float(value)
-            grads = g if grads is None else jax.tree.map(jnp.add, grads, g)
+        try:
+            for k in problem.train_runs:
+                value, g = _loss_and_grad(params, static, u, problem.tau(current.x, k), problem.kernels[k],
+                                          problem.drives[k])
+                total += float(value)
+                grads = g if grads is None else jax.tree.map(jnp.add, grads, g)
+        except eqx.EquinoxRuntimeError:  # a non-finite state reached a linear solve (the statics)
+            total = math.nan
         history.append(total)
-        if not math.isfinite(total):
-            break
+        if not math.isfinite(total) or not all(bool(jnp.all(jnp.isfinite(x))) for x in jax.tree.leaves(grads)):
+            # An Adam step took the network where the model blows up: back to the best weights, half the rate.
+            if learning_rate < 1e-5 or not math.isfinite(best):
+                break
+            learning_rate *= 0.5
+            LOG.info("learned correction: step %d not finite; back to the best weights, learning rate %.3g", it,
+                     learning_rate)
+            params, opt = best_params, optax.adam(learning_rate)
+            state = opt.init(params)
+            continue
         if total < best:
             best, best_params = total, params
         updates, state = opt.update(grads, state, params)

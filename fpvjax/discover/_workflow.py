@@ -34,6 +34,8 @@ from ._fit import fit, heldout, information
 from ._locate import describe, signature
 from ._problem import DiscoveryProblem
 
+from ..sim import SimulationError
+
 LOG = logging.getLogger("fpvjax.discover")
 
 
@@ -250,11 +252,28 @@ def discover(train, holdout=(), *, candidates=None, fit_parameters=("damping.qua
             x_start = current.x.copy()
             for i, name in zip(extra, cand.parameters):
                 x_start[i] = cand.parameters[name] / problem.params[i].scale
-            refined = fit(problem, current.active + extra, x_start, max_iterations=refine_iterations, progress=progress)
+            try:
+                refined = fit(problem, current.active + extra, x_start, max_iterations=refine_iterations,
+                              progress=progress)
+            except SimulationError:
+                # The linearised estimate can be unphysical for a strongly nonlinear effect (a rope pushing
+                # at half its tension); start that candidate from its neutral value instead.
+                LOG.info("name: %s fails at its linearised estimate; refitted from neutral", cand.effect)
+                try:
+                    refined = fit(problem, current.active + extra, current.x.copy(), max_iterations=refine_iterations,
+                                  progress=progress)
+                except SimulationError:
+                    LOG.info("name: %s cannot be fitted (the simulation fails); skipped", cand.effect)
+                    continue
             held_new = heldout(problem, refined.x) if held is not None else None
             err_new = held_new.error if held_new is not None else refined.error
             LOG.info("name: %s fitted: held-out error %.4g, dBIC %.4g", cand.effect, err_new, refined.bic - current.bic)
             trials.append((err_new, cand, extra, refined, held_new))
+        if not trials:
+            rejected = Step(best.effect, {n: {"value": v} for n, v in best.parameters.items()}, best.heldout_error, err,
+                            predicted, best.delta_bic, False, "no leading candidate could be fitted (the simulation "
+                            "fails at its parameters)", ranking)
+            break
         err_new, best, extra, refined, held_new = min(trials, key=lambda item: item[0])
         for trial_error, trial, *_ in trials:
             trial.refitted_heldout_error = trial_error

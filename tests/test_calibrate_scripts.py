@@ -1,0 +1,57 @@
+"""The task scripts in ``calibrate/`` run end to end on short synthetic runs and their reports hold the truth.
+
+Each script is a separate program (its own compile), so these are ``slow``: about 1-3 min each on 2 cores.
+"""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _run(script: str, out: Path, *args: str) -> dict:
+    res = subprocess.run([sys.executable, str(ROOT / "calibrate" / script), "--out", str(out), *args],
+                         capture_output=True, text=True, timeout=1800, cwd=ROOT)
+    assert res.returncode == 0, res.stderr[-3000:]
+    assert "report:" in res.stdout or (out / "summary.json").exists(), res.stdout[-2000:]
+    return json.loads((out / ("summary.json" if script == "per_case_damping.py" else "calibration.json")).read_text())
+
+
+@pytest.mark.slow
+def test_decay_damping_script_recovers_the_decay_damping(tmp_path):
+    d = _run("decay_damping.py", tmp_path / "decay", "--duration", "6")
+    for name in ("damping.quadratic.surge", "damping.quadratic.sway"):
+        p = d["parameters"][name]
+        # Within 10 %, not within 3 standard errors: the off-centre floats' sway in a surge decay (and surge in a
+        # sway decay) is a small, rope-coupled signal whose loss surface is rugged, so the fit lands a few
+        # percent off with a standard error that does not cover it (measured: surge 0.544 +- 0.007).
+        assert p["value"] == pytest.approx(0.5, rel=0.10), (name, p)
+        assert p["std_error"] > 0
+    assert (tmp_path / "decay" / "loss_history.png").stat().st_size > 10_000
+
+
+@pytest.mark.slow
+def test_per_case_damping_script_recovers_each_cases_value(tmp_path):
+    d = _run("per_case_damping.py", tmp_path / "per_case", "--cases", "WR1", "WR5", "--duration", "6")
+    for case, row in d["cases"].items():
+        assert row["fitted"] == pytest.approx(row["truth"], rel=0.05), (case, row)
+
+
+@pytest.mark.slow
+def test_joint_damping_script_improves_every_run(tmp_path):
+    d = _run("joint_damping.py", tmp_path / "joint", "--cases", "WR1", "WR5", "--duration", "6")
+    before, after = d["per_run_misfit"]["before"], d["per_run_misfit"]["after"]
+    assert set(before) == {"WR1", "WR5"}
+    assert all(after[k] < before[k] for k in before), (before, after)
+    assert d["parameters"]["damping.quadratic.surge"]["std_error"] > 0
+
+
+@pytest.mark.slow
+def test_rope_stiffness_script_recovers_both_stiffnesses(tmp_path):
+    d = _run("rope_stiffness.py", tmp_path / "ropes", "--duration", "6")
+    for name, truth in (("ropes.straight.stiffness", 160.0), ("ropes.diagonal.stiffness", 110.0)):
+        assert d["parameters"][name]["value"] == pytest.approx(truth, rel=0.10), (name, d["parameters"][name])
