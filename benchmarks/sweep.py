@@ -62,7 +62,7 @@ import fpvjax  # noqa: E402,F401
 from fpvjax.cases import load_case  # noqa: E402
 from fpvjax.model import set_parameters  # noqa: E402
 from fpvjax.sim import SolverSettings, case_model, channels, default_max_steps  # noqa: E402
-from fpvjax.sweep._forward import ForwardConfig, make_mesh, place, run_chunk  # noqa: E402
+from fpvjax.sweep._forward import ForwardConfig, make_mesh, place, place_statics, run_chunk  # noqa: E402
 from fpvjax.sweep._results import member_summary  # noqa: E402
 from fpvjax.waves import wave_load  # noqa: E402
 
@@ -103,12 +103,19 @@ def batch_run(model, load, tm, tt, values, settings, mesh):
     config = ForwardConfig(names=(NAME,), duration=DURATION, settings=settings, max_steps=default_max_steps(DURATION),
                            load_batched=False)
     _, vals = place(mesh, load, values[:, None], config)
-    args = (model, load, vals, tm, tt, None, None, config, mesh)
+    statics = place_statics(mesh, model, vals, config)  # several devices: solved on the first, then split
+    args = (model, load, vals, tm, tt, None, None, config, mesh, statics)
     t0 = time.perf_counter()
     compiled = run_chunk.lower(*args).compile()
     compile_s = time.perf_counter() - t0
     block(compiled(*args))
-    return compiled, args, compile_s
+    if statics is None:
+        return compiled, args, compile_s
+
+    def run(*a):  # the timed call includes the statics, as a sweep's chunk does
+        return compiled(*a[:-1], place_statics(mesh, model, vals, config))
+
+    return run, args, compile_s
 
 
 def member_steps(case, model, db, values, settings):

@@ -14,7 +14,7 @@ import jax
 import numpy as np
 
 from ..sim import check_result
-from ._forward import ForwardConfig, compile_chunk, make_mesh, padded, place
+from ._forward import ForwardConfig, compile_chunk, make_mesh, padded, place, place_statics
 from ._results import member_summary
 
 
@@ -86,8 +86,9 @@ def prepare(job: SweepJob, start: int, chunk_size: int, mesh):
     """(compiled chunk function, its arguments, real members, measured bytes per device)."""
     loads, values, real = chunk_inputs(job, start, chunk_size, mesh.size)
     loads, values = place(mesh, loads, values, job.config)
+    statics = place_statics(mesh, job.model, values, job.config)
     args = (job.model, loads, values, np.asarray(job.t_motion), np.asarray(job.t_tension), job.q0, job.v0,
-            job.config, mesh)
+            job.config, mesh, statics)
     fn, used = compile_chunk(*args)
     return fn, args, real, used
 

@@ -7,11 +7,12 @@ whole program.  Over several devices (a one-axis :class:`jax.sharding.Mesh`, axi
 ``"batch"``; values and batched loads placed with ``NamedSharding(mesh, P("batch"))``,
 the model replicated) it runs in two parts: the members' static equilibria (an
 optimistix Newton solve with lineax linear solves, which do not trace under
-``shard_map``) are solved for the whole chunk by XLA's SPMD partitioner, then the time
-integration runs under ``jax.shard_map``: one batched solver loop per device over that
-device's members, each stopping on its own.  (A single SPMD-partitioned loop would test
-the stopping rule of the whole chunk at every step, a collective per solver step; on
-CPU host devices that did not finish at 32 members per device.)
+``shard_map``) are solved on the first device (:func:`place_statics`) and split over the
+mesh, then the time integration runs under ``jax.shard_map``: one batched solver loop
+per device over that device's members, each stopping on its own, with no collective in
+the program.  (An SPMD-partitioned loop tests its stopping rule across devices at every
+iteration, a collective per step; on CPU host devices that deadlocked, all threads in
+futex waits, at 32 members per device.)
 
 Memory of a chunk (per device): the executable's own accounting after compilation
 (``Compiled.memory_analysis()``: arguments + outputs + temporaries, the loop carry
@@ -121,10 +122,27 @@ def member_channels(model, load, values, t_motion, t_tension, q0, v0, config: Fo
 
 
 @eqx.filter_jit
-def run_chunk(model, loads, values, t_motion, t_tension, q0, v0, config: ForwardConfig, mesh: Mesh):
+def chunk_statics(model, values, config: ForwardConfig):
+    """Static states of a chunk's members (vmap of :func:`member_static`)."""
+    return jax.vmap(lambda v: member_static(model, v, config))(values)
+
+
+def place_statics(mesh: Mesh, model, values, config: ForwardConfig):
+    """The chunk's static states for a multi-device mesh: solved on the mesh's first device alone, then
+    split over the mesh on the batch axis (None for one device, or members that do not start at rest)."""
+    if mesh.size == 1 or not (config.from_rest and model.forces):
+        return None
+    first = mesh.devices.flat[0]
+    statics = chunk_statics(model, jax.device_put(np.asarray(values), first), config)
+    return jax.device_put(statics, NamedSharding(mesh, P(BATCH_AXIS)))
+
+
+@eqx.filter_jit
+def run_chunk(model, loads, values, t_motion, t_tension, q0, v0, config: ForwardConfig, mesh: Mesh, statics=None):
     """Channels of a chunk of members: vmap over the leading axis of ``values`` (and of ``loads``
     when ``config.load_batched``), that axis split over ``mesh``; the chunk size must be a multiple
-    of the mesh size.  Returns (dict name -> (n, nt), result codes (n,))."""
+    of the mesh size.  On several devices the members' static states come in ``statics``
+    (:func:`place_statics`).  Returns (dict name -> (n, nt), result codes (n,))."""
     load_axis = 0 if config.load_batched else None
     if mesh.size == 1:
         one = lambda load, v: member_channels(model, load, v, t_motion, t_tension, q0, v0, config)  # noqa: E731
@@ -133,10 +151,13 @@ def run_chunk(model, loads, values, t_motion, t_tension, q0, v0, config: Forward
     values = jax.lax.with_sharding_constraint(values, batch)
     if config.load_batched:
         loads = jax.lax.with_sharding_constraint(loads, batch)
-    # The statics (optimistix Newton with lineax solves, which do not trace under shard_map) are solved for
-    # the whole chunk by the SPMD partitioner; the time integration then runs as one loop per device
-    # (shard_map), so no device waits for another's members and no collective runs per solver step.
-    statics = jax.vmap(lambda v: member_static(model, v, config))(values)
+    # The statics (optimistix Newton with lineax solves, which do not trace under shard_map) come solved
+    # (place_statics, on one device: an SPMD-partitioned Newton loop would need a collective per iteration,
+    # which deadlocked on CPU host devices); the time integration runs as one loop per device (shard_map),
+    # so the program has no collective at all and no device waits for another's members.
+    if config.from_rest and model.forces and statics is None:
+        raise ValueError("run_chunk on several devices needs the members' static states: pass "
+                         "statics=place_statics(mesh, model, values, config).")
 
     def local(loads_l, values_l, statics_l):
         one = lambda load, v, st: member_channels(model, load, v, t_motion, t_tension, q0, v0, config,  # noqa: E731
@@ -183,12 +204,12 @@ def member_bytes_estimate(model, load, t_motion, t_tension, config: ForwardConfi
     return 2 * _nbytes(out) + saved + STATE_COPIES * state_bytes + own_load
 
 
-def compile_chunk(model, loads, values, t_motion, t_tension, q0, v0, config: ForwardConfig, mesh: Mesh):
+def compile_chunk(model, loads, values, t_motion, t_tension, q0, v0, config: ForwardConfig, mesh: Mesh, statics=None):
     """Compile (or fetch from JAX's cache) the chunk function for these shapes.
 
     Returns (callable, measured bytes per device: arguments + outputs + temporaries - aliased).
     """
-    compiled = run_chunk.lower(model, loads, values, t_motion, t_tension, q0, v0, config, mesh).compile()
+    compiled = run_chunk.lower(model, loads, values, t_motion, t_tension, q0, v0, config, mesh, statics).compile()
     stats = compiled.compiled.memory_analysis()
     if stats is None:
         return compiled, None
