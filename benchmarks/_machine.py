@@ -37,3 +37,20 @@ def machine_info(versions: dict, threads_vars=("OMP_NUM_THREADS", "OPENBLAS_NUM_
         "threads_env": {k: os.environ.get(k) for k in threads_vars if os.environ.get(k)},
         "shared_machine_note": "other users may share the CPU; load averages are recorded with the timings",
     }
+
+
+def code_info(root=None) -> dict:
+    """The library's git commit and whether fpvjax/ had uncommitted changes when the run started."""
+    import subprocess
+
+    root = Path(root) if root is not None else Path(__file__).resolve().parents[1]
+
+    def git(*a):
+        try:
+            return subprocess.run(["git", "-C", str(root), *a], capture_output=True, text=True, timeout=10).stdout.strip()
+        except (OSError, subprocess.SubprocessError):
+            return None
+
+    dirty = git("status", "--porcelain", "--", "fpvjax")
+    return {"git_head": git("rev-parse", "HEAD"), "fpvjax_dirty": bool(dirty),
+            "fpvjax_changes": dirty.splitlines() if dirty else []}

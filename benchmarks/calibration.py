@@ -44,7 +44,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _machine import loadavg, machine_info as _machine_info  # noqa: E402
+from _machine import code_info, loadavg, machine_info as _machine_info  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
@@ -61,19 +61,6 @@ JOINT_FIT = ["damping.quadratic.surge", "damping.linear.surge"]
 JOINT_TRUTH = {"damping.quadratic.surge": 3.2, "damping.linear.surge": 0.02}
 JOINT_START = {"damping.quadratic.surge": 9.0, "damping.linear.surge": 0.05}
 TARGETS = {"nelder_mead_over_gradient_min": 10.0, "joint_fit_wall_s_max": 300.0}
-
-
-def code_info() -> dict:
-    import subprocess
-
-    def git(*a):
-        try:
-            return subprocess.run(["git", "-C", str(ROOT), *a], capture_output=True, text=True, timeout=10).stdout.strip()
-        except (OSError, subprocess.SubprocessError):
-            return None
-
-    dirty = git("status", "--porcelain", "--", "fpvjax")
-    return {"git_head": git("rev-parse", "HEAD"), "fpvjax_dirty": bool(dirty)}
 
 
 def machine() -> dict:

@@ -76,7 +76,7 @@ from pathlib import Path
 
 import numpy as np
 
-from _machine import loadavg, machine_info as _machine_info  # noqa: E402
+from _machine import code_info, loadavg, machine_info as _machine_info  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
@@ -125,21 +125,6 @@ def machine_info() -> dict:
         "jax_devices": [str(d) for d in jax.devices()],
         "jax_enable_x64": bool(jax.config.jax_enable_x64),
     })
-
-
-def code_info() -> dict:
-    """The library's git commit and whether fpvjax/ had uncommitted changes when the run started."""
-    import subprocess
-
-    def git(*a):
-        try:
-            return subprocess.run(["git", "-C", str(ROOT), *a], capture_output=True, text=True, timeout=10).stdout.strip()
-        except (OSError, subprocess.SubprocessError):
-            return None
-
-    dirty = git("status", "--porcelain", "--", "fpvjax")
-    return {"git_head": git("rev-parse", "HEAD"), "fpvjax_dirty": bool(dirty),
-            "fpvjax_changes": dirty.splitlines() if dirty else []}
 
 
 def block(x):
