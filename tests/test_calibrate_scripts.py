@@ -18,20 +18,19 @@ def _run(script: str, out: Path, *args: str) -> dict:
                          capture_output=True, text=True, timeout=1800, cwd=ROOT)
     assert res.returncode == 0, res.stderr[-3000:]
     assert "report:" in res.stdout or (out / "summary.json").exists(), res.stdout[-2000:]
-    return json.loads((out / ("summary.json" if script == "per_case_damping.py" else "calibration.json")).read_text())
+    summary = out / "summary.json"
+    return json.loads((summary if summary.exists() else out / "calibration.json").read_text())
 
 
 @pytest.mark.slow
 def test_decay_damping_script_recovers_the_decay_damping(tmp_path):
-    d = _run("decay_damping.py", tmp_path / "decay", "--duration", "6")
-    for name in ("damping.quadratic.surge", "damping.quadratic.sway"):
-        p = d["parameters"][name]
-        # Within 10 %, not within 3 standard errors: the off-centre floats' sway in a surge decay (and surge in a
-        # sway decay) is a small, rope-coupled signal whose loss surface is rugged, so the fit lands a few
-        # percent off with a standard error that does not cover it (measured: surge 0.544 +- 0.007).
-        assert p["value"] == pytest.approx(0.5, rel=0.10), (name, p)
-        assert p["std_error"] > 0
-    assert (tmp_path / "decay" / "loss_history.png").stat().st_size > 10_000
+    _run("decay_damping.py", tmp_path / "decay", "--duration", "6")
+    d = json.loads((tmp_path / "decay" / "summary.json").read_text())["decays"]
+    assert set(d) == {"surge", "sway"}
+    for dof, row in d.items():
+        assert row["value"] == pytest.approx(0.5, rel=0.05), (dof, row)
+        assert abs(row["value"] - 0.5) <= 3 * row["std_error"] or abs(row["value"] - 0.5) <= 0.01, (dof, row)
+        assert (tmp_path / "decay" / dof / "loss_history.png").stat().st_size > 10_000
 
 
 @pytest.mark.slow

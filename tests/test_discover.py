@@ -104,9 +104,13 @@ def test_effect_force_gradient_matches_finite_differences(neutral_setup, name):
 
     ad = np.asarray(jax.jacfwd(total)(jnp.asarray(p1)))
     h = 1e-4 * abs(p1)
-    fd = (np.asarray(total(p1 + h)) - np.asarray(total(p1 - h))) / (2 * h)
+    f_plus, f_minus = np.asarray(total(p1 + h)), np.asarray(total(p1 - h))
+    fd = (f_plus - f_minus) / (2 * h)
     assert np.max(np.abs(ad)) > 0, f"{name}: the force does not depend on {pname}"
-    assert np.max(np.abs(ad - fd)) <= 1e-6 * np.max(np.abs(ad)) + 1e-12, name
+    # Central differences carry round-off of order eps |f| / h, and f includes the ropes' and lines' forces
+    # (0.1-1 N) next to effects of a few uN (drift): bound that term too, not only the truncation.
+    roundoff = 100 * np.finfo(float).eps * np.max(np.abs(f_plus)) / h
+    assert np.max(np.abs(ad - fd)) <= 1e-6 * np.max(np.abs(ad)) + roundoff, (name, np.max(np.abs(ad - fd)), roundoff)
     assert p.unit and p.description
 
 

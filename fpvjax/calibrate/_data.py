@@ -25,11 +25,6 @@ from ._transforms import CalibrationError
 
 LOG = logging.getLogger("fpvjax.calibrate")
 
-#: Motion channels whose spread in the window is below this [m or rad] are left out of the loss unless named
-#: exactly: far below a tank tracker's resolution (about 0.1 mm and 0.01 deg = 1.7e-4 rad), above the solver's
-#: symmetry-breaking round-off (a few 1e-6 in the symmetric floats' yaw and roll).
-MIN_MOTION_SPREAD = 2e-5
-
 
 @dataclass
 class PreparedRun:
@@ -263,12 +258,6 @@ def prepare_run(label: str, run: Run, base_model, *, params=None, channels=None,
                                    f"[{t_start:.4g}, {t_end:.4g}] s; at least 4 are needed. Suggested solution: widen the window "
                                    "(t_start, t_end) or drop the channel.")
         spread = float(np.std(x[mask]))
-        if name.startswith("body") and spread < MIN_MOTION_SPREAD and name not in explicit:
-            # Below any tank tracker's resolution: a DOF that symmetry holds at zero (the middle floats' yaw
-            # in a surge decay), whose few-micro signal is solver round-off in a synthetic record. Normalised
-            # by that spread it would be a rugged, information-free term of the loss.
-            excluded.append(name)
-            continue
         if not spread > 1e-12 * max(1.0, float(np.max(np.abs(x[mask])))):
             if name in explicit:
                 raise CalibrationError(f"run {label!r}: channel {name!r} is constant in the window (spread 0), so it cannot "
@@ -282,8 +271,7 @@ def prepare_run(label: str, run: Run, base_model, *, params=None, channels=None,
         prep.scale[name], prep.weight[name] = spread, weight
         kept.append(name)
     if excluded:
-        LOG.info("run %s: constant (or below %g m / rad) channels left out of the loss: %s", label, MIN_MOTION_SPREAD,
-                 ", ".join(excluded))
+        LOG.info("run %s: constant channels left out of the loss: %s", label, ", ".join(excluded))
     if not kept:
         raise CalibrationError(f"run {label!r}: no usable channel with a weight > 0 for the loss.")
     prep.channels, prep.excluded = tuple(kept), tuple(excluded)
