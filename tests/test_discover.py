@@ -283,6 +283,7 @@ def _check_found(result, name, truth: dict, *, tol=0.15):
 NOISE_FLOOR = 0.075
 
 
+@pytest.mark.slow  # about 110 s; notebook 04 runs the same finding in the default suite, the CLI is checked below
 def test_discover_cli_finds_hidden_pulley_friction(db, tmp_path, capsys):
     """Hidden Coulomb friction at the mooring pulleys (2 mN): named first, recovered within 15 %, held-out error halved;
     the report is written."""
@@ -311,6 +312,28 @@ def test_discover_cli_finds_hidden_pulley_friction(db, tmp_path, capsys):
     for name in ("overlay.png", "residual_spectra.png", "channel_errors.png", "steps.png", "result.json"):
         assert (tmp_path / "report" / name).stat().st_size > 1000
     print(f"friction: found {step['parameters']}, held-out {before:.4g} -> {after:.4g}")
+
+
+def test_discover_cli_json_and_report_when_nothing_is_missing(db, tmp_path, capsys):
+    """``fpvjax discover --json --report`` on runs of the base model itself: the documented keys, no step, the
+    report written (the runs are the no-discovery test's, so the compiled solves are shared)."""
+    from fpvjax.cli._main import main
+    from fpvjax.io import write_run
+
+    tr, ho = scenario({}, db, seed=1, train=TRAIN[:1])
+    paths = []
+    for i, run in enumerate(tr + ho):
+        paths.append(tmp_path / f"run{i}.nc")
+        write_run(run, paths[-1])
+    argv = ["discover", "--measured", str(paths[0]), "--holdout", *map(str, paths[1:]), "--candidates",
+            ",".join(CANDIDATES), "--report", str(tmp_path / "report"), "--json"]
+    assert main(argv) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert d["steps"] == [] and {"heldout_error", "residual_white"} <= set(d["final"])
+    assert d["final"]["heldout_error"] <= 1.5 * NOISE_FLOOR
+    assert {s["effect"] for s in d["ranking"]} == set(CANDIDATES) and all("score" in s for s in d["ranking"])
+    assert (tmp_path / "report" / "summary.md").read_text().startswith("#")
+    assert (tmp_path / "report" / "result.json").stat().st_size > 1000
 
 
 def test_no_hidden_effect_no_discovery(db):
