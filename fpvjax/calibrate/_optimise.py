@@ -78,6 +78,22 @@ def _entry(it, loss, x, counts):
     return {"iteration": it, "loss": float(loss), "x": np.asarray(x, dtype=float).copy(), **{k: int(v) for k, v in counts.items()}}
 
 
+def _accepted(out, bar, it, loss, x, counts, decrease, small_step, ftol, xtol, exact=False) -> bool:
+    """Record an accepted step and apply the shared stopping rules; True when the optimiser should stop."""
+    out.iterations = it
+    out.history.append(_entry(it, loss, x, counts))
+    bar.update(it, loss, x)
+    if exact:
+        out.converged, out.reason = True, "exact fit (loss below 1e-30)"
+    elif decrease < ftol:
+        out.converged, out.reason = True, f"relative loss decrease below ftol ({ftol:g})"
+    elif small_step:
+        out.converged, out.reason = True, f"step below xtol ({xtol:g})"
+    else:
+        return False
+    return True
+
+
 def _start_failed():
     raise SimulationError("the simulation fails (or is not finite) at the start values. Suggested solution: start from "
                           "physical values (positive masses and stiffnesses), or loosen the solver tolerances.")
@@ -148,17 +164,7 @@ def levenberg_marquardt(problem, x0, *, max_iterations=30, ftol=1e-6, xtol=1e-4,
             decrease = (loss - ln) / max(loss, 1e-300)
             small_step = np.max(np.abs(step)) <= xtol
             x, r, jac, pred, loss = xn, rn, jn, pn, ln
-            out.iterations = it
-            out.history.append(_entry(it, loss, x, counts))
-            bar.update(it, loss, x)
-            if loss < 1e-30:
-                out.converged, out.reason = True, "exact fit (loss below 1e-30)"
-                break
-            if decrease < ftol:
-                out.converged, out.reason = True, f"relative loss decrease below ftol ({ftol:g})"
-                break
-            if small_step:
-                out.converged, out.reason = True, f"step below xtol ({xtol:g})"
+            if _accepted(out, bar, it, loss, x, counts, decrease, small_step, ftol, xtol, exact=loss < 1e-30):
                 break
         else:
             out.reason = f"max_iterations ({max_iterations}) reached"
@@ -263,14 +269,7 @@ def lbfgs(problem, x0, *, max_iterations=100, memory=10, ftol=1e-9, xtol=1e-4, g
             decrease = (loss - ln) / max(loss, 1e-300)
             small = np.max(np.abs(step * d)) <= xtol
             x, loss, g = xn, ln, gn
-            out.iterations = it
-            out.history.append(_entry(it, loss, x, counts))
-            bar.update(it, loss, x)
-            if decrease < ftol:
-                out.converged, out.reason = True, f"relative loss decrease below ftol ({ftol:g})"
-                break
-            if small:
-                out.converged, out.reason = True, f"step below xtol ({xtol:g})"
+            if _accepted(out, bar, it, loss, x, counts, decrease, small, ftol, xtol):
                 break
         else:
             out.reason = f"max_iterations ({max_iterations}) reached"
