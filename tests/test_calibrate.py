@@ -85,6 +85,18 @@ def test_noise_free_run_recovers_four_parameters_within_1_percent(clean_run):
     assert result.converged and result.loss_history[0] == result.loss_initial
 
 
+@pytest.mark.parametrize("method", ["lbfgs", "adam"])
+def test_gradient_optimisers_recover_the_surge_damping(clean_run, method):
+    """optax's L-BFGS and Adam on reverse-mode gradients: one parameter (the others at their truth) from 2x off."""
+    name = "damping.quadratic.surge"
+    others = {k: v for k, v in TRUTH.items() if k != name}
+    options = {"max_iterations": 40} if method == "lbfgs" else {"max_iterations": 150, "learning_rate": 0.1}
+    result = calibrate(clean_run, [name], initial={name: 2 * TRUTH[name]}, params=others, method=method,
+                       measure_cost=False, fit_time_offset=False, **options)
+    assert result.parameters[name] == pytest.approx(TRUTH[name], rel=0.01 if method == "lbfgs" else 0.03), method
+    assert result.loss_final < 0.01 * result.loss_initial
+
+
 def test_degraded_run_recovers_within_10_percent_and_3_standard_errors(noisy_run):
     result = calibrate(noisy_run, FOUR, initial=START, measure_cost=False)
     for name, value in TRUTH.items():
