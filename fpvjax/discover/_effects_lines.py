@@ -37,7 +37,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ..model import ForceElement, Param, point_kinematics, point_load, safe_norm, smooth_ramp
+from ..model import ForceElement, Param, float_loads, float_points, safe_norm, smooth_ramp
 
 
 class WaterAbsorption(ForceElement):
@@ -76,8 +76,7 @@ class WaterAbsorption(ForceElement):
 
 
 def _mooring_geometry(mooring, q, v, model):
-    ib = jnp.array(mooring.body)
-    pos, vel, lever = jax.vmap(point_kinematics)(model.body_position[ib], q[ib], v[ib], mooring.fairlead)
+    pos, vel, lever = float_points(model.body_position, q, v, mooring.body, mooring.fairlead)
     d = mooring.pulley - pos
     chord = safe_norm(d)
     unit = d / jnp.maximum(chord, 1e-12)[:, None]
@@ -106,8 +105,7 @@ class _LineEffect(ForceElement):
         m = self._mooring(model)
         dt = self.tension_increment(q, v, model)
         _, _, unit, lever = _mooring_geometry(m, q, v, model)
-        load = jax.vmap(point_load)(dt[:, None] * unit, lever)
-        return jnp.zeros((model.n_bodies, 6)).at[jnp.array(m.body)].add(load), None
+        return float_loads(model.n_bodies, m.body, dt[:, None] * unit, lever), None
 
     def outputs(self, t, q, v, state, model):
         # Every line effect emits the complete corrected tension, so the channel is right whatever their order.
@@ -164,9 +162,7 @@ class RopeSlack(ForceElement):
     def __call__(self, t, q, v, state, model):
         push, unit, ra, rb, ropes = self.compression(q, v, model)
         f = push[:, None] * unit
-        out = jnp.zeros((model.n_bodies, 6))
-        out = out.at[jnp.array(ropes.body_a)].add(jax.vmap(point_load)(f, ra))
-        return out.at[jnp.array(ropes.body_b)].add(jax.vmap(point_load)(-f, rb)), None
+        return ropes.end_loads(f, ra, rb, model.n_bodies), None
 
     def outputs(self, t, q, v, state, model):
         push, _, _, _, ropes = self.compression(q, v, model)

@@ -3,7 +3,8 @@
 from ._assemble import assemble as assemble, radiation_fit as radiation_fit
 from ._excitation import HarmonicLoad as HarmonicLoad, SampledLoad as SampledLoad, ramp as ramp
 from ._forces import ForceElement as ForceElement, Param as Param
-from ._kinematics import point_kinematics as point_kinematics, point_load as point_load, rotation_matrix as rotation_matrix, safe_norm as safe_norm
+from ._kinematics import (float_loads as float_loads, float_points as float_points, point_kinematics as point_kinematics,
+                          point_load as point_load, rotation_matrix as rotation_matrix, safe_norm as safe_norm)
 from ._model import Model as Model, Radiation as Radiation, State as State
 from ._params import (
     ParameterError as ParameterError,

@@ -14,6 +14,7 @@ the float as :math:`(F, r \times F)`, which keeps the connector power
 from __future__ import annotations
 
 import jax.numpy as jnp
+import numpy as np
 
 
 def rotation_matrix(angles):
@@ -54,3 +55,51 @@ def safe_norm(x, axis=-1):
     sq = jnp.sum(x * x, axis=axis)
     nonzero = sq > 0.0
     return jnp.where(nonzero, jnp.sqrt(jnp.where(nonzero, sq, 1.0)), 0.0)
+
+
+#: Up to this many floats, gathers and scatters of point quantities are one-hot matmuls (dense, fast on
+#: CPU and under vmap); above it, indexed gathers and scatter-adds (cost linear in the number of points).
+ONE_HOT_MAX_BODIES = 16
+
+
+def _one_hot(body_index, n_bodies):
+    return jnp.asarray(np.eye(n_bodies)[list(body_index)])
+
+
+def _gather(x, body_index, n_bodies):
+    """Rows ``x[body_index]`` of a per-float array (nb, ...) -> (np, ...)."""
+    if n_bodies <= ONE_HOT_MAX_BODIES:
+        s = _one_hot(body_index, n_bodies)
+        return (s @ x.reshape(n_bodies, -1)).reshape((len(body_index),) + x.shape[1:])
+    return x[jnp.asarray(body_index)]
+
+
+def float_points(rest_positions, q, v, body_index, local):
+    """Global positions, velocities and lever arms of points fixed on floats, for many points at once.
+
+    The rotation matrix of each float is computed once (six trigonometric functions per float, not
+    per point) and gathered to the points; the result equals :func:`point_kinematics` per point.
+
+    Args:
+        rest_positions: (nb, 3) float reference points at rest [m].
+        q, v: (nb, 6) coordinates and velocities of all floats.
+        body_index: static tuple of the float of each point (np,).
+        local: (np, 3) the points in their float frames [m].
+    Returns:
+        (positions (np, 3), velocities (np, 3), lever arms (np, 3)).
+    """
+    nb = q.shape[0]
+    rot = _gather(rotation_matrix(q[:, 3:]), body_index, nb)
+    qb, vb = _gather(q, body_index, nb), _gather(v, body_index, nb)
+    lever = jnp.einsum("pij,pj->pi", rot, local)
+    pos = _gather(rest_positions, body_index, nb) + qb[:, :3] + lever
+    return pos, vb[:, :3] + jnp.cross(vb[:, 3:], lever), lever
+
+
+def float_loads(n_bodies: int, body_index, force, lever):
+    """Generalised loads (nb, 6) of point forces (np, 3) [N] at lever arms (np, 3) [m] on floats ``body_index``
+    (summed per float; :func:`point_load` per point)."""
+    load = jnp.concatenate([force, jnp.cross(lever, force)], axis=-1)
+    if n_bodies <= ONE_HOT_MAX_BODIES:
+        return _one_hot(body_index, n_bodies).T @ load
+    return jnp.zeros((n_bodies, 6), dtype=load.dtype).at[jnp.asarray(body_index)].add(load)

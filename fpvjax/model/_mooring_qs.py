@@ -38,7 +38,7 @@ import jax.numpy as jnp
 from ..array import ArrayDefinition
 from ._forces import ForceElement, Param
 from ._catenary import solve_catenary_spring
-from ._kinematics import point_kinematics, point_load, safe_norm
+from ._kinematics import float_loads, float_points, safe_norm
 from ._smooth import spring_tension, submerged_fraction
 
 
@@ -69,8 +69,7 @@ class QuasiStaticMooring(ForceElement):
     newton_iterations: int = eqx.field(static=True, default=1)
 
     def _geometry(self, q, model):
-        ib = jnp.array(self.body)
-        pos, _, lever = jax.vmap(point_kinematics)(model.body_position[ib], q[ib], jnp.zeros_like(q[ib]), self.fairlead)
+        pos, _, lever = float_points(model.body_position, q, jnp.zeros_like(q), self.body, self.fairlead)
         d = self.pulley - pos
         chord = safe_norm(d)
         return chord, d / jnp.maximum(chord, 1e-12)[:, None], lever, d
@@ -112,8 +111,7 @@ class QuasiStaticMooring(ForceElement):
 
     def __call__(self, t, q, v, state, model):
         force, lever = self._forces(q, model)
-        load = jax.vmap(point_load)(force, lever)
-        return jnp.zeros((model.n_bodies, 6)).at[jnp.array(self.body)].add(load), None
+        return float_loads(model.n_bodies, self.body, force, lever), None
 
     def outputs(self, t, q, v, state, model):
         tension = self.tension(q, model)

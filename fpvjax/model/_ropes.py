@@ -23,7 +23,7 @@ import jax.numpy as jnp
 
 from ..array import ArrayDefinition
 from ._forces import ForceElement, Param
-from ._kinematics import point_kinematics, point_load, safe_norm
+from ._kinematics import float_loads, float_points, safe_norm
 
 
 def smooth_ramp(x, eps):
@@ -60,9 +60,11 @@ class Ropes(ForceElement):
     smoothing: jnp.ndarray
 
     def _geometry(self, q, v, model):
-        ia, ib = jnp.array(self.body_a), jnp.array(self.body_b)
-        pa, va, ra = jax.vmap(point_kinematics)(model.body_position[ia], q[ia], v[ia], self.hole_a)
-        pb, vb, rb = jax.vmap(point_kinematics)(model.body_position[ib], q[ib], v[ib], self.hole_b)
+        # both ends of every rope in one pass: each float's rotation is computed once
+        ends = self.body_a + self.body_b
+        p, vel, r = float_points(model.body_position, q, v, ends, jnp.concatenate([self.hole_a, self.hole_b]))
+        nr = len(self.body_a)
+        pa, pb, va, vb, ra, rb = p[:nr], p[nr:], vel[:nr], vel[nr:], r[:nr], r[nr:]
         d = pb - pa
         length = safe_norm(d)
         unit = d / jnp.maximum(length, 1e-12)[:, None]
@@ -81,12 +83,11 @@ class Ropes(ForceElement):
     def __call__(self, t, q, v, state, model):
         length, rate, unit, ra, rb = self._geometry(q, v, model)
         f = self._law(length, rate)[:, None] * unit  # force on float a, towards b
-        load_a = jax.vmap(point_load)(f, ra)
-        load_b = jax.vmap(point_load)(-f, rb)
-        out = jnp.zeros((model.n_bodies, 6))
-        out = out.at[jnp.array(self.body_a)].add(load_a)
-        out = out.at[jnp.array(self.body_b)].add(load_b)
-        return out, None
+        return self.end_loads(f, ra, rb, model.n_bodies), None
+
+    def end_loads(self, f, ra, rb, n_bodies):
+        """Generalised loads (nb, 6) of forces ``f`` (nr, 3) on the a ends (towards b) and ``-f`` on the b ends."""
+        return float_loads(n_bodies, self.body_a + self.body_b, jnp.concatenate([f, -f]), jnp.concatenate([ra, rb]))
 
     def outputs(self, t, q, v, state, model):
         tension = self.tension(q, v, model)
