@@ -28,7 +28,11 @@ median of ``--repeats``; the 1-minute load average around every timing):
 5. a constant-step variant (``SolverSettings(step=FIXED_DT)``, Tsit5 without error
    control, where the installed fpvjax has it): throughput at batch 64 and its error
    against the adaptive run (largest difference relative to each quantity's largest value);
-6. the host-side statistics (``member_summary``) per member.
+6. the host-side statistics (``member_summary``) per member;
+7. ``steps="shared"`` (``ForwardConfig.shared_steps``): each chunk solved as one ensemble ODE with one
+   step size that meets the tolerances for every member (``fpvjax.sim.solve_ensemble``), at batch 8, 64,
+   256 and on 2 host devices, with its accuracy against the members' own solves and against a solve at
+   rtol 1e-11 (next to the own solves' error against the same).
 
 Prints a table and writes ``benchmarks/results/sweep.json`` (``--quick``: ``/tmp/sweep_quick.json``).
 A GPU run would be the real test of scale; this measures a shared 2-core CPU.
@@ -99,9 +103,9 @@ def setup():
     return case, model, load, tm, tt, db
 
 
-def batch_run(model, load, tm, tt, values, settings, mesh):
+def batch_run(model, load, tm, tt, values, settings, mesh, shared=False):
     config = ForwardConfig(names=(NAME,), duration=DURATION, settings=settings, max_steps=default_max_steps(DURATION),
-                           load_batched=False)
+                           load_batched=False, shared_steps=shared)
     _, vals = place(mesh, load, values[:, None], config)
     statics = place_statics(mesh, model, vals, config)  # several devices: solved on the first, then split
     args = (model, load, vals, tm, tt, None, None, config, mesh, statics)
@@ -141,11 +145,11 @@ from fpvjax.sim import SolverSettings
 case, model, load, tm, tt, db = b.setup()
 values = np.linspace(50.0, 260.0, {n})
 out = {{}}
-for ndev in (2, 1):
+for ndev, shared in ((2, False), (1, False), (2, True), (1, True)):
     mesh = b.make_mesh(jax.devices()[:ndev])
-    fn, args, c = b.batch_run(model, load, tm, tt, values, SolverSettings(), mesh)
+    fn, args, c = b.batch_run(model, load, tm, tt, values, SolverSettings(), mesh, shared=shared)
     _, t = b.timed(lambda: fn(*args), {repeats})
-    out[str(ndev)] = {{"compile_s": c, **t, "throughput": {n} * b.DURATION / t["median_s"]}}
+    out[str(ndev) + ("_shared" if shared else "")] = {{"compile_s": c, **t, "throughput": {n} * b.DURATION / t["median_s"]}}
 print(json.dumps(out))
 """
 
@@ -173,6 +177,14 @@ def main(argv=None):
         t.update(compile_s=c, throughput=b * DURATION / t["median_s"])
         res["batches"][str(b)] = t
         log(f"batch {b:4d}: {t['median_s']:.3f} s -> {t['throughput']:.1f} simulated s / wall s (compile {c:.1f} s)")
+    res["batches_shared_steps"] = {}
+    for b in [x for x in batches if x > 1]:
+        values = np.linspace(50.0, 260.0, b)
+        fn, a, c = batch_run(model, load, tm, tt, values, settings, mesh, shared=True)
+        _, t = timed(lambda: fn(*a), 1 if b >= 256 else args.repeats)
+        t.update(compile_s=c, throughput=b * DURATION / t["median_s"])
+        res["batches_shared_steps"][str(b)] = t
+        log(f"batch {b:4d}, shared steps: {t['median_s']:.3f} s -> {t['throughput']:.1f} (compile {c:.1f} s)")
     # the loop peer
     values = np.linspace(50.0, 260.0, loop_n)
     tmj, ttj = jnp.asarray(tm), jnp.asarray(tt)
@@ -184,6 +196,9 @@ def main(argv=None):
     key = str(loop_n) if str(loop_n) in res["batches"] else str(max(batches))
     res["speedup_batch_over_loop"] = res["batches"][key]["throughput"] / t["throughput"]
     log(f"loop of {loop_n}: {t['median_s']:.3f} s -> {t['throughput']:.1f}; batch {key} / loop = {res['speedup_batch_over_loop']:.2f}x")
+    if key in res["batches_shared_steps"]:
+        res["speedup_shared_batch_over_loop"] = res["batches_shared_steps"][key]["throughput"] / t["throughput"]
+        log(f"shared-step batch {key} / loop = {res['speedup_shared_batch_over_loop']:.2f}x")
     # steps per member
     steps = member_steps(case, model, db, values, settings)
     res["steps"] = {"mean": float(steps.mean()), "max": int(steps.max()), "min": int(steps.min()),
@@ -193,6 +208,27 @@ def main(argv=None):
     # the adaptive batch of loop_n as the reference, and a constant-step batch
     ref_fn, ref_args, _ = batch_run(model, load, tm, tt, values, settings, mesh)
     ref, _ = ref_fn(*ref_args)
+    # the shared-step ensemble against the members' own solves, and both against a much tighter solve
+    sh_fn, sh_args, _ = batch_run(model, load, tm, tt, values, settings, mesh, shared=True)
+    shared_out, _ = sh_fn(*sh_args)
+    tight_fn, tight_args, _ = batch_run(model, load, tm, tt, values, SolverSettings(rtol=1e-11, atol=1e-14), mesh)
+    tight, _ = tight_fn(*tight_args)
+
+    def group_err(a, b):
+        err = {}
+        for group, suffixes in (("tension", ("_tension",)), ("translation", ("_surge", "_sway", "_heave")),
+                                ("rotation", ("_roll", "_pitch", "_yaw"))):
+            names = [k for k in b if k.endswith(suffixes)]
+            scale = max(float(np.max(np.abs(np.asarray(b[k])))) for k in names)
+            err[group] = max(float(np.max(np.abs(np.asarray(a[k]) - np.asarray(b[k])))) for k in names) / scale
+        return err
+
+    res["shared_steps_accuracy"] = {"shared_vs_independent": group_err(shared_out, ref),
+                                    "independent_vs_tight": group_err(ref, tight),
+                                    "shared_vs_tight": group_err(shared_out, tight),
+                                    "tight": {"rtol": 1e-11, "atol": 1e-14},
+                                    "note": "largest difference over the batch, relative to each quantity's largest value"}
+    log(f"shared-step accuracy (batch {loop_n}): {res['shared_steps_accuracy']}")
     if has_constant_step():
         fixed_settings = SolverSettings(step=FIXED_DT)
         fn, a, cf = batch_run(model, load, tm, tt, values, fixed_settings, mesh)
@@ -225,8 +261,11 @@ def main(argv=None):
         sh = json.loads(proc.stdout.strip().splitlines()[-1])
         res["two_host_devices"] = sh
         res["speedup_two_devices_over_loop"] = sh["2"]["throughput"] / t["throughput"]
+        res["speedup_two_devices_shared_over_loop"] = sh["2_shared"]["throughput"] / t["throughput"]
         log(f"batch {loop_n} on 2 host devices: {sh['2']['throughput']:.1f} (1 device in the same process: "
-            f"{sh['1']['throughput']:.1f}); over the loop: {res['speedup_two_devices_over_loop']:.2f}x")
+            f"{sh['1']['throughput']:.1f}); over the loop: {res['speedup_two_devices_over_loop']:.2f}x; shared steps: "
+            f"{sh['2_shared']['throughput']:.1f} (1 device {sh['1_shared']['throughput']:.1f}), over the loop "
+            f"{res['speedup_two_devices_shared_over_loop']:.2f}x")
     else:
         res["two_host_devices"] = {"error": proc.stderr[-2000:]}
         log("two-device run failed: " + proc.stderr[-500:])
@@ -237,8 +276,14 @@ def main(argv=None):
         log(f"| batch {b} | {v['throughput']:.1f} sim s / wall s ({v['median_s']:.3f} s) |")
     log(f"| loop of {loop_n} single jitted runs | {t['throughput']:.1f} |")
     log(f"| batch {key} / loop | {res['speedup_batch_over_loop']:.2f}x (target {TARGET_SPEEDUP}x) |")
+    for b, v in res["batches_shared_steps"].items():
+        log(f"| batch {b}, shared steps | {v['throughput']:.1f} sim s / wall s ({v['median_s']:.3f} s) |")
+    if "speedup_shared_batch_over_loop" in res:
+        log(f"| shared-step batch {key} / loop | {res['speedup_shared_batch_over_loop']:.2f}x |")
     if "speedup_two_devices_over_loop" in res:
         log(f"| batch {loop_n} on 2 host devices / loop | {res['speedup_two_devices_over_loop']:.2f}x |")
+        log(f"| shared-step batch {loop_n} on 2 host devices / loop | {res['speedup_two_devices_shared_over_loop']:.2f}x "
+            f"(target {TARGET_SPEEDUP}x) |")
     if "throughput" in res["fixed_step"]:
         tf = res["fixed_step"]
         log(f"| fixed step {FIXED_DT * 1e3:.0f} ms, batch {loop_n} | {tf['throughput']:.1f} "

@@ -149,6 +149,29 @@ def cr_array():
     return default_array()
 
 
+def test_shared_steps_members_agree_with_their_own_solves(wr10, base):
+    """steps='shared': a chunk is one ensemble ODE with one step size accepted only when every member
+    meets the tolerances.  Each member then agrees with its own adaptive solve (the base sweep) to the
+    tolerance level (rtol 1e-10 here; members of different stiffness, so a mix-up of members would
+    show at the percent level), statistics included; chunks of 2 (the last padded) as well."""
+    shared = sweep("WR10", {DIAG: K}, duration=DURATION, chunk_size=2, keep_series=True, progress=False, db=wr10[1],
+                   settings=TIGHT, steps="shared")
+    assert json.loads(shared.attrs["solver"])["steps"] == "shared"
+    for i in range(len(K)):
+        assert _group_rel(_members(shared, i), _members(base, i)) < 2e-8
+    assert _stats_rel(shared, base) < 2e-8
+    np.testing.assert_array_equal(shared["snatch_events"].values, base["snatch_events"].values)
+
+
+def test_ensemble_norm_is_the_worst_members_rms():
+    from fpvjax.sim._simulate import member_rms_max_norm
+
+    e = np.array([[3.0, 4.0, 0.0, 0.0], [1.0, 1.0, 1.0, 1.0], [0.0, 0.0, 0.0, 6.0]])
+    rms = np.sqrt(np.mean(e ** 2, axis=1))  # 2.5, 1, 3
+    assert float(member_rms_max_norm(jnp.asarray(e))) == pytest.approx(rms.max(), rel=1e-15)
+    assert float(member_rms_max_norm(jnp.asarray(e[:2]))) == pytest.approx(2.5, rel=1e-15)
+
+
 def test_chunking_does_not_change_results(base, chunked):
     assert chunked.attrs["chunk_size"] == 2 and chunked.attrs["n_chunks"] == 2
     assert _stats_rel(chunked, base) < 1e-10
@@ -251,6 +274,8 @@ def test_bad_sweep_input(wr10):
         sweep("WR10", {"body.mass": [0.0135, -0.01]}, duration=DURATION)
     with pytest.raises(ValueError, match="at least one wave period"):
         sweep("WR10", {DIAG: [1.0]}, duration=1.0)
+    with pytest.raises(ValueError, match="steps must be one of"):
+        sweep("WR10", {DIAG: [1.0]}, duration=DURATION, steps="lockstep")
 
 
 _SHARDED = textwrap.dedent("""
@@ -262,8 +287,10 @@ _SHARDED = textwrap.dedent("""
     kw = dict(duration=2.0, progress=False, keep_series=True, settings=SolverSettings(rtol=1e-10, atol=1e-13))
     two = sweep("WR10", {"ropes.diagonal.stiffness": [90.0, 180.0]}, **kw)
     one = sweep("WR10", {"ropes.diagonal.stiffness": [90.0, 180.0]}, devices=jax.devices()[:1], **kw)
+    shared = sweep("WR10", {"ropes.diagonal.stiffness": [90.0, 180.0]}, steps="shared", **kw)
     two.to_netcdf(sys.argv[1] + "/two.nc")
     one.to_netcdf(sys.argv[1] + "/one.nc")
+    shared.to_netcdf(sys.argv[1] + "/shared.nc")
 """)
 
 
@@ -282,6 +309,10 @@ def test_sharded_over_two_devices_equals_one_device(tmp_path):
         assert _stats_rel(two, one) < 1e-10
         peak = two["statistics"].sel(channel="rope15_tension", statistic="max").values
         assert abs(peak[1] - peak[0]) > 0.01 * peak.max()  # the two members do differ
+        with xr.open_dataset(tmp_path / "shared.nc") as shared:  # one ensemble per device (shard_map)
+            assert len(json.loads(shared.attrs["devices"])) == 2
+            for i in range(2):
+                assert _group_rel(_members(shared, i), _members(one, i)) < 2e-8
 
 
 @pytest.mark.slow  # two worker processes compiling their own programs (about 1-2.5 min on 2 cores)
@@ -329,6 +360,7 @@ def test_cli_sweep_json_and_netcdf(tmp_path, capsys, chunked):
     (["--param", f"{DIAG}=-1:2:2"], "must be > 0"),
     (["--param", f"{DIAG}=1:2:2", "--out", "{tmp}/missing/s.nc"], "does not exist"),
     (["--param", f"{DIAG}=1:2:2", "--out", "{tmp}/s.csv"], "netCDF"),
+    (["--param", f"{DIAG}=1:2:2", "--host-devices", "0"], "--host-devices must be >= 1"),
 ])
 def test_cli_sweep_bad_input(tmp_path, capsys, args, message):
     from fpvjax.cli._main import main
@@ -338,6 +370,20 @@ def test_cli_sweep_bad_input(tmp_path, capsys, args, message):
     assert rc == 2
     assert message in capsys.readouterr().err
     assert not any(tmp_path.rglob("*.nc"))
+
+
+def test_cli_host_devices_after_jax_started(capsys):
+    """--host-devices can only split the CPU before JAX starts its backend: in a process where it has
+    started, the command says so and how to do it instead (the flag is not silently ignored)."""
+    import jax
+
+    from fpvjax.cli._main import main
+
+    jax.devices()  # the backend is running
+    rc = main(["sweep", "--case", "WR10", "--duration", "2", "--json", "--param", f"{DIAG}=1:2:2", "--host-devices", "2"])
+    assert rc == 2
+    err = capsys.readouterr().err
+    assert "already started" in err and "XLA_FLAGS=--xla_force_host_platform_device_count" in err
 
 
 @pytest.mark.slow

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import math
 import os
 import tempfile
@@ -33,8 +34,29 @@ def register(sub):
     p.add_argument("--keep-series", action="store_true", help="store every run's time series in --out")
     p.add_argument("--out", help="write the sweep Dataset here (.nc)")
     p.add_argument("--plots", metavar="DIR", help="write PNGs of statistics against the swept values into DIR")
+    p.add_argument("--steps", choices=("independent", "shared"), default="independent",
+                   help="independent: every run keeps its own adaptive steps (results do not depend on the chunking); "
+                        "shared: each chunk is solved as one ensemble with one step size meeting the tolerances for "
+                        "every run (about twice the throughput on a CPU)")
+    p.add_argument("--host-devices", type=int, metavar="N",
+                   help="split the CPU into N JAX devices (e.g. 2 on a 2-core machine) and shard the runs over them")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=run)
+
+
+def use_host_devices(n) -> None:
+    """Make the CPU N JAX devices (``--xla_force_host_platform_device_count``); only before JAX starts its backend."""
+    if n is None:
+        return
+    if n < 1:
+        raise CliError(f"--host-devices must be >= 1, got {n}.")
+    from jax._src import xla_bridge
+
+    if xla_bridge.backends_are_initialized():
+        raise CliError("--host-devices: JAX has already started its CPU backend in this process. Suggested solution: "
+                       "start a new process, or set XLA_FLAGS=--xla_force_host_platform_device_count=N before Python.")
+    flags = [f for f in os.environ.get("XLA_FLAGS", "").split() if not f.startswith("--xla_force_host_platform_device_count")]
+    os.environ["XLA_FLAGS"] = " ".join(flags + [f"--xla_force_host_platform_device_count={int(n)}"])
 
 
 def parse_values(text: str, unit: str, what: str) -> list[float]:
@@ -101,6 +123,7 @@ def run(args):
     from ..sim import SolverSettings, case_model
     from ..sweep import CASE_FIELDS, dataset_runs, sweep
 
+    use_host_devices(args.host_devices)
     out = _check_out(args.out)
     if args.plots and Path(args.plots).exists() and not Path(args.plots).is_dir():
         raise CliError(f"--plots {args.plots!r} is a file; give a folder.")
@@ -137,11 +160,13 @@ def run(args):
     settings = SolverSettings(rtol=args.rtol, atol=args.atol)
     ds = sweep(model, values, mode="zip" if args.zip else "grid", case=case, duration=args.duration, db=db,
                params={**case.parameters(), **fixed}, chunk_size=args.chunk_size, memory_budget_bytes=args.memory_budget,
-               keep_series=args.keep_series, progress=not args.json, settings=settings, rope_lengths=args.rope_lengths)
+               keep_series=args.keep_series, progress=not args.json, settings=settings, rope_lengths=args.rope_lengths,
+               steps=args.steps)
     result = dataset_runs(ds)
     result.update(case=case.name, kind=case.kind, duration_s=ds.attrs["duration_s"],
                   steady_window_s=ds.attrs["steady_window_s"], fixed_parameters={**case.parameters(), **fixed},
-                  chunk_size=ds.attrs["chunk_size"], wall_s_including_compile=ds.attrs["wall_s"])
+                  chunk_size=ds.attrs["chunk_size"], wall_s_including_compile=ds.attrs["wall_s"],
+                  steps=args.steps, devices=json.loads(ds.attrs["devices"]))
     if out is not None:
         _write_atomic(ds, out)
         result["out"] = str(out)

@@ -6,6 +6,7 @@ from ._simulate import (
     SolverSettings as SolverSettings,
     simulate as simulate,
     solve as solve,
+    solve_ensemble as solve_ensemble,
 )
 from ._statics import static_equilibrium as static_equilibrium, static_residual as static_residual
 from ._run import (
@@ -15,7 +16,8 @@ from ._run import (
     run_case as run_case,
     simulation_to_run as simulation_to_run,
 )
-from ._pure import channels as channels, check_result as check_result, default_max_steps as default_max_steps
+from ._pure import (channels as channels, check_result as check_result, default_max_steps as default_max_steps,
+                    ensemble_channels as ensemble_channels)
 from ._statics import static_solve as static_solve, static_state as static_state
 from ._modal import Mode as Mode, modal_analysis as modal_analysis, stiffness_matrix as stiffness_matrix
 from ._decay import free_decay as free_decay

@@ -17,7 +17,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ..array import DOF_NAMES
-from ._simulate import SimulationError, SolverSettings, _explain, solve
+from ._simulate import SimulationError, SolverSettings, _explain, solve, solve_ensemble
 from ._statics import static_state
 
 
@@ -51,17 +51,27 @@ def channels(model, load, t_motion, t_tension, *, duration: float, settings: Sol
     """
     settings = settings or SolverSettings()
     max_steps = max_steps or settings.max_steps or default_max_steps(duration)
+    y0, q_static = start_state(model, q0, v0, from_rest, static)
+    (motion, tension), result, _ = solve(model, load, y0, (jnp.asarray(t_motion), jnp.asarray(t_tension)),
+                                         float(duration), settings, max_steps)
+    return channels_from_states(model, t_tension, motion, tension, q_static), result
+
+
+def start_state(model, q0=None, v0=None, from_rest: bool = True, static=None):
+    """(initial state, static float positions (nbody, 6)) of a run (see :func:`channels`)."""
     nb = model.n_bodies
     q_static, elements = jnp.zeros((nb, 6)), None
     if from_rest and model.forces:
         q_static, elements = static if static is not None else static_state(model)[:2]
     q_start = q_static + (0.0 if q0 is None else jnp.asarray(q0))
-    y0 = with_element_states(model.initial_state(q_start, v0), elements)
-    (motion, tension), result, _ = solve(model, load, y0, (jnp.asarray(t_motion), jnp.asarray(t_tension)),
-                                         float(duration), settings, max_steps)
+    return with_element_states(model.initial_state(q_start, v0), elements), q_static
+
+
+def channels_from_states(model, t_tension, motion, tension, q_static) -> dict:
+    """The run's channels (name -> (nt,)) from the saved states at the motion and tension times."""
     out = {}
     rel = motion.q - q_static[None]
-    for i in range(nb):
+    for i in range(model.n_bodies):
         for j, dof in enumerate(DOF_NAMES):
             out[f"body{i + 1}_{dof}"] = rel[:, i, j]
     if model.forces:
@@ -72,7 +82,35 @@ def channels(model, load, t_motion, t_tension, *, duration: float, settings: Sol
             return o
 
         out.update({k: v for k, v in jax.vmap(at)(jnp.asarray(t_tension), tension).items() if k.endswith("_tension")})
-    return out, result
+    return out
+
+
+def ensemble_channels(model, member, values, loads, t_motion, t_tension, *, duration: float,
+                      settings: SolverSettings | None = None, max_steps: int | None = None, q0=None, v0=None,
+                      from_rest: bool = True, statics=None, load_batched: bool = False):
+    """:func:`channels` of a batch of members solved as one ensemble with a shared step size
+    (:func:`fpvjax.sim.solve_ensemble`): every member meets the tolerances, each takes the ensemble's steps.
+
+    Args:
+        member: static callable (model, value row) -> the member's model; values: (B, k).
+        loads: one load for all members, or a batched load (``load_batched``).
+        statics: the members' precomputed static states (batched), or None to solve them here.
+    Returns:
+        (dict name -> (B, nt), result codes (B,): every member has the ensemble's code).
+    """
+    settings = settings or SolverSettings()
+    max_steps = max_steps or settings.max_steps or default_max_steps(duration)
+    if statics is None:
+        y0s, q_statics = jax.vmap(lambda v: start_state(member(model, v), q0, v0, from_rest))(values)
+    else:
+        y0s, q_statics = jax.vmap(lambda v, st: start_state(member(model, v), q0, v0, from_rest, st))(values, statics)
+    (motion, tension), result, _ = solve_ensemble(model, member, values, loads, y0s,
+                                                  (jnp.asarray(t_motion), jnp.asarray(t_tension)), float(duration),
+                                                  settings, max_steps, load_batched)
+    out = jax.vmap(lambda v, mo, te, qs: channels_from_states(member(model, v), t_tension, mo, te, qs))(
+        values, motion, tension, q_statics)
+    # the ensemble's one result code, as a member-batched code (the type a vmap of channels returns)
+    return out, jax.tree_util.tree_map(lambda c: jnp.broadcast_to(c, (values.shape[0],)), result)
 
 
 def _code(item) -> np.ndarray:

@@ -17,6 +17,7 @@ reverse mode is cheaper (measured in ``benchmarks/time_domain.py``).
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import diffrax
@@ -76,12 +77,15 @@ class SolverSettings:
             raise ValueError(f"solver {self.solver!r} is unknown. Suggested solution: use one of {sorted(table)}.")
         return table[self.solver]()
 
-    def make_controller(self):
-        """PID step-size control with rtol/atol, or a constant step when ``step`` is set."""
+    def make_controller(self, norm=None):
+        """PID step-size control with rtol/atol (error ``norm``: None for diffrax's RMS norm), or a constant
+        step when ``step`` is set."""
         if self.step is not None:
             if not self.step > 0:
                 raise ValueError(f"step must be a positive time step in seconds, got {self.step!r}.")
             return diffrax.ConstantStepSize()
+        if norm is not None:
+            return diffrax.PIDController(rtol=self.rtol, atol=self.atol, norm=norm)
         return diffrax.PIDController(rtol=self.rtol, atol=self.atol)
 
     def make_adjoint(self, duration=None):
@@ -102,34 +106,105 @@ def _vector_field(t, y, args):
     return ravel_pytree(model.vector_field(t, unravel(y), (load, minv)))[0]
 
 
-@eqx.filter_jit
-def solve(model: Model, load, y0: State, t_save: tuple, t1, settings: SolverSettings, max_steps: int):
-    """Pure, jit-able, differentiable solve.  Returns (states at each of ``t_save``, result code, number of steps).
+def _saved_layout(y0: State):
+    """(keep, unravel_saved): the saved states leave out the radiation states (z), which no output needs.
 
-    The solver works on the state flattened into one vector (``ravel_pytree``): the same equations and the same
-    RMS error norm as on the :class:`State` pytree, with less per-step bookkeeping in diffrax.
+    The flat state is [q, v, z, element states]; a save buffer of the rest is a fifth of the size for the
+    3x2 array (order 288 of 360 states), which is what the save loop writes at every output time.
     """
-    minv = model.inverse_mass_matrix()
-    flat0, unravel = ravel_pytree(y0)
-    term = diffrax.ODETerm(_vector_field)
-    saveat = diffrax.SaveAt(subs=[diffrax.SubSaveAt(ts=ts) for ts in t_save])
-    sol = diffrax.diffeqsolve(
-        term,
+    n_qv = y0.q.size + y0.v.size
+    n_z = y0.z.size
+    _, unravel_saved = ravel_pytree(State(q=y0.q, v=y0.v, z=jnp.zeros((0,), y0.z.dtype), elements=y0.elements))
+
+    def keep(t, y, args):
+        return jnp.concatenate([y[..., :n_qv], y[..., n_qv + n_z:]], axis=-1)
+
+    return keep, unravel_saved
+
+
+def _diffeqsolve(field, flat0, args, keep, t_save, t1, settings: SolverSettings, max_steps: int, norm=None):
+    saveat = diffrax.SaveAt(subs=[diffrax.SubSaveAt(ts=ts, fn=keep) for ts in t_save])
+    return diffrax.diffeqsolve(
+        diffrax.ODETerm(field),
         settings.make_solver(),
         t0=0.0,
         t1=t1,
         dt0=settings.step if settings.step is not None else settings.dt0,
         y0=flat0,
-        args=(model, load, minv, unravel),
+        args=args,
         saveat=saveat,
-        stepsize_controller=settings.make_controller(),
+        stepsize_controller=settings.make_controller(norm),
         max_steps=max_steps if settings.step is None or not isinstance(t1, (int, float))
         else max(max_steps, int(t1 / settings.step) + 16),
         progress_meter=settings.make_progress_meter(),
         adjoint=settings.make_adjoint(t1),
         throw=False,
     )
-    ys = type(sol.ys)(jax.vmap(unravel)(y) for y in sol.ys)
+
+
+@eqx.filter_jit
+def solve(model: Model, load, y0: State, t_save: tuple, t1, settings: SolverSettings, max_steps: int):
+    """Pure, jit-able, differentiable solve.  Returns (states at each of ``t_save``, result code, number of steps);
+    the saved states have no radiation states (``z`` of length 0).
+
+    The solver works on the state flattened into one vector (``ravel_pytree``): the same equations and the same
+    RMS error norm as on the :class:`State` pytree, with less per-step bookkeeping in diffrax.
+    """
+    minv = model.inverse_mass_matrix()
+    flat0, unravel = ravel_pytree(y0)
+    keep, unravel_saved = _saved_layout(y0)
+    sol = _diffeqsolve(_vector_field, flat0, (model, load, minv, unravel), keep, t_save, t1, settings, max_steps)
+    ys = type(sol.ys)(jax.vmap(unravel_saved)(y) for y in sol.ys)
+    return ys, sol.result, sol.stats["num_steps"]
+
+
+def _ensemble_field(t, y, args, *, member, load_batched):
+    model, values, loads, minvs, unravel = args
+
+    def one(v, load, minv, yi):
+        return ravel_pytree(member(model, v).vector_field(t, unravel(yi), (load, minv)))[0]
+
+    return jax.vmap(one, in_axes=(0, 0 if load_batched else None, 0, 0))(values, loads, minvs, y)
+
+
+def member_rms_max_norm(scaled_error):
+    """Error norm of an ensemble (members along the leading axis): the largest of the members' RMS norms, so
+    every member meets rtol/atol as it would in a solve of its own (diffrax's default norm is the RMS)."""
+    return jnp.max(jnp.sqrt(jnp.mean(scaled_error ** 2, axis=-1)))
+
+
+@eqx.filter_jit
+def solve_ensemble(model: Model, member, values, loads, y0s: State, t_save: tuple, t1, settings: SolverSettings,
+                   max_steps: int, load_batched: bool = False):
+    """Solve a batch of members as one ODE with one shared step size.
+
+    A ``vmap`` of :func:`solve` runs one batched solver loop in which every member keeps its own step; the
+    loop's bookkeeping (step control, acceptance, dense output, saving) is then done per member under
+    ``vmap``, which costs more than the members' right-hand sides for the 3x2 array on a CPU.  Here the
+    members are stacked into one state (B, n); the right-hand side is the ``vmap`` of the members'
+    equations, and the step is accepted when every member meets the tolerances
+    (:func:`member_rms_max_norm`), so each member is solved at least as accurately as on its own; a member
+    then takes the smallest step of the ensemble, not its own.
+
+    Args:
+        model: the base model; ``member(model, values[i])`` is member i's model (e.g. set swept leaves).
+        member: static callable (model, value row) -> model.
+        values: (B, k) member values; loads: one load (shared) or, with ``load_batched``, a batched load.
+        y0s: the members' initial states, stacked on a leading axis.
+    Returns:
+        (states at each of ``t_save``, each (B, nt, ...) without radiation states, result code (one for the
+        ensemble), number of steps).
+    """
+    minvs = jax.vmap(lambda v: member(model, v).inverse_mass_matrix())(values)
+    y_one = jax.tree_util.tree_map(lambda x: x[0], y0s)
+    flat0 = jax.vmap(lambda y: ravel_pytree(y)[0])(y0s)
+    _, unravel = ravel_pytree(y_one)
+    keep, unravel_saved = _saved_layout(y_one)
+    field = functools.partial(_ensemble_field, member=member, load_batched=load_batched)
+    sol = _diffeqsolve(field, flat0, (model, values, loads, minvs, unravel), keep, t_save, t1, settings, max_steps,
+                       norm=member_rms_max_norm)
+    # diffrax saves (nt, B, n'): members first, then time
+    ys = type(sol.ys)(jax.vmap(jax.vmap(unravel_saved))(jnp.swapaxes(y, 0, 1)) for y in sol.ys)
     return ys, sol.result, sol.stats["num_steps"]
 
 

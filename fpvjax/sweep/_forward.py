@@ -36,6 +36,7 @@ the sweep records that too.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import equinox as eqx
@@ -46,7 +47,7 @@ from jax.sharding import Mesh, NamedSharding, PartitionSpec as P
 
 from ..array import DOF_NAMES
 from ..model import set_parameters
-from ..sim import SolverSettings, channels
+from ..sim import SolverSettings, channels, ensemble_channels
 from ..sim._statics import static_solve, static_state
 
 #: Working copies of the solver state per member in the memory estimate (see the module docstring).
@@ -65,6 +66,11 @@ class ForwardConfig:
         load_batched: each member has its own load (swept case fields).
         rope_lengths: also return ``<rope>_length`` [m] at the motion times.
         from_rest: start from the static equilibrium solved inside.
+        shared_steps: solve a chunk's members as one ensemble with one shared step size
+            (:func:`fpvjax.sim.ensemble_channels`: every member meets the tolerances; faster on a CPU,
+            where the per-member step bookkeeping of a vmapped solver loop costs more than the members'
+            equations) instead of a vmapped solve in which each member keeps its own steps (the
+            default: a member's result does not depend on the chunk it is in).
     """
 
     names: tuple
@@ -74,6 +80,7 @@ class ForwardConfig:
     load_batched: bool
     rope_lengths: bool = False
     from_rest: bool = True
+    shared_steps: bool = False
 
 
 def _ropes(model):
@@ -103,6 +110,11 @@ def member_channels(model, load, values, t_motion, t_tension, q0, v0, config: Fo
     m = _member_model(model, values, config)
     out, result = channels(m, load, t_motion, t_tension, duration=config.duration, settings=config.settings,
                            max_steps=config.max_steps, q0=q0, v0=v0, from_rest=config.from_rest, static=static)
+    return _with_extras(m, load, t_motion, out, config, static), result
+
+
+def _with_extras(m, load, t_motion, out, config: ForwardConfig, static):
+    """A member's channels plus ``wave_elevation`` and (``config.rope_lengths``) ``<rope>_length``."""
     out = dict(out)
     if load is not None:
         out["wave_elevation"] = jax.vmap(load.elevation)(t_motion)
@@ -118,7 +130,25 @@ def member_channels(model, load, values, t_motion, t_tension, q0, v0, config: Fo
         lengths = jax.vmap(lambda qi: ropes._geometry(qi, jnp.zeros_like(qi), m)[0])(q)
         for k, name in enumerate(ropes.rope_names):
             out[f"{name}_length"] = lengths[:, k]
-    return out, result
+    return out
+
+
+def ensemble_members(model, loads, values, t_motion, t_tension, q0, v0, config: ForwardConfig, statics=None):
+    """Channels of a chunk's members solved as one ensemble with a shared step (``config.shared_steps``):
+    (dict name -> (n, nt), result codes (n,)), as the vmap of :func:`member_channels` returns them."""
+    member = functools.partial(_member_model, config=config)
+    if statics is None and config.from_rest and model.forces:
+        statics = jax.vmap(lambda v: member_static(model, v, config))(values)
+    out, codes = ensemble_channels(model, member, values, loads, t_motion, t_tension, duration=config.duration,
+                                   settings=config.settings, max_steps=config.max_steps, q0=q0, v0=v0,
+                                   from_rest=config.from_rest, statics=statics, load_batched=config.load_batched)
+    load_axis = 0 if config.load_batched else None
+    extras = lambda v, ld, o, st: _with_extras(member(model, v), ld, t_motion, o, config, st)  # noqa: E731
+    if statics is None:
+        out = jax.vmap(lambda v, ld, o: extras(v, ld, o, None), in_axes=(0, load_axis, 0))(values, loads, out)
+    else:
+        out = jax.vmap(extras, in_axes=(0, load_axis, 0, 0))(values, loads, out, statics)
+    return out, codes
 
 
 @eqx.filter_jit
@@ -145,6 +175,8 @@ def run_chunk(model, loads, values, t_motion, t_tension, q0, v0, config: Forward
     (:func:`place_statics`).  Returns (dict name -> (n, nt), result codes (n,))."""
     load_axis = 0 if config.load_batched else None
     if mesh.size == 1:
+        if config.shared_steps:
+            return ensemble_members(model, loads, values, t_motion, t_tension, q0, v0, config)
         one = lambda load, v: member_channels(model, load, v, t_motion, t_tension, q0, v0, config)  # noqa: E731
         return jax.vmap(one, in_axes=(load_axis, 0))(loads, values)
     batch = NamedSharding(mesh, P(BATCH_AXIS))
@@ -160,6 +192,8 @@ def run_chunk(model, loads, values, t_motion, t_tension, q0, v0, config: Forward
                          "statics=place_statics(mesh, model, values, config).")
 
     def local(loads_l, values_l, statics_l):
+        if config.shared_steps:
+            return ensemble_members(model, loads_l, values_l, t_motion, t_tension, q0, v0, config, statics_l)
         one = lambda load, v, st: member_channels(model, load, v, t_motion, t_tension, q0, v0, config,  # noqa: E731
                                                  static=st)
         return jax.vmap(one, in_axes=(load_axis, 0, 0))(loads_l, values_l, statics_l)

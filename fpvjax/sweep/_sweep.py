@@ -35,6 +35,7 @@ from ._results import build_dataset
 #: Memory per device a chunk may use when neither ``chunk_size`` nor ``memory_budget_bytes`` is given [bytes].
 DEFAULT_MEMORY_BUDGET = 2 * 1024**3
 EXECUTORS = ("local", "dask")
+STEP_MODES = ("independent", "shared")
 MOTION_RATE, TENSION_RATE = 120.0, 50.0
 
 
@@ -115,7 +116,7 @@ def sweep(model_or_case, values: dict, *, mode: str = "grid", case=None, duratio
           chunk_size: int | None = None, memory_budget_bytes: float | None = None, keep_series: bool = False,
           devices=None, progress: bool = True, executor: str = "local", client=None, settings=None,
           max_steps: int | None = None, params: dict | None = None, array=None, db=None, mooring: str = "quasi-static",
-          rope_lengths: bool = False, q0=None, v0=None):
+          rope_lengths: bool = False, q0=None, v0=None, steps: str = "independent"):
     """Run a model over a grid (or zipped lists) of leaf values and return every member's statistics.
 
     Args:
@@ -136,6 +137,10 @@ def sweep(model_or_case, values: dict, *, mode: str = "grid", case=None, duratio
         params: fixed leaf values [SI] applied before the sweep; array, db, mooring: as :func:`fpvjax.sim.case_model`.
         rope_lengths: add ``<rope>_length`` channels [m] (rope length from the float motions).
         q0, v0: (nbody, 6) initial offsets from the static position / velocities for every member.
+        steps: ``"independent"`` (each member keeps its own adaptive steps in a vmapped solve: a member's
+            result does not depend on the chunk it is in) or ``"shared"`` (a chunk is solved as one
+            ensemble with one step size that meets the tolerances for every member; about twice the
+            throughput on a CPU; members agree with their own solves to the solver tolerance).
     Returns:
         ``xarray.Dataset``: dims = the swept names (grid; coordinates their values) or ``run``
         (zip; the names as coordinates along it); ``statistics`` (..., channel, statistic)
@@ -153,6 +158,9 @@ def sweep(model_or_case, values: dict, *, mode: str = "grid", case=None, duratio
 
     if executor not in EXECUTORS:
         raise ValueError(f"executor must be one of {EXECUTORS}, got {executor!r}.")
+    if steps not in STEP_MODES:
+        raise ValueError(f"steps must be one of {STEP_MODES}, got {steps!r}. Suggested solution: 'shared' for "
+                         "throughput, 'independent' for results that do not depend on the chunking.")
     if executor == "dask" and devices is not None:
         raise ValueError("devices= applies to executor='local'; Dask workers use their own devices.")
     model, case, db = _model_and_case(model_or_case, case, array, db, params, mooring)
@@ -177,7 +185,8 @@ def sweep(model_or_case, values: dict, *, mode: str = "grid", case=None, duratio
     loads, load_index = _loads(plan, case, db, duration)
     config = ForwardConfig(names=plan.model_names, duration=duration, settings=settings,
                            max_steps=int(max_steps or settings.max_steps or default_max_steps(duration)),
-                           load_batched=load_index is not None, rope_lengths=bool(rope_lengths))
+                           load_batched=load_index is not None, rope_lengths=bool(rope_lengths),
+                           shared_steps=steps == "shared")
     cases = tuple(plan.member_case(case, i) for i in range(plan.n_members))
     job = SweepJob(model=model, loads=loads, load_index=load_index, table=plan.model_table(), t_motion=t_motion,
                    t_tension=t_tension, q0=None if q0 is None else np.asarray(q0, float),
@@ -226,7 +235,8 @@ def sweep(model_or_case, values: dict, *, mode: str = "grid", case=None, duratio
         "member_bytes_estimate": int(member_bytes_estimate(model, one_load, t_motion, t_tension, config)),
         "wall_s": wall,
         "rope_kinds": {n: k for e in model.forces if hasattr(e, "rope_kind") for n, k in zip(e.rope_names, e.rope_kind)},
-        "solver": {"solver": settings.solver, "rtol": settings.rtol, "atol": settings.atol, "max_steps": config.max_steps},
+        "solver": {"solver": settings.solver, "rtol": settings.rtol, "atol": settings.atol, "max_steps": config.max_steps,
+                   "steps": steps},
         "fixed_parameters": {**(case.parameters() if (case is not None and isinstance(model_or_case, (str, LoadCase))) else {}),
                              **{k: float(v) for k, v in (params or {}).items()}},
     }
