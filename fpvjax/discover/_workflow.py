@@ -235,7 +235,9 @@ def discover(train, holdout=(), *, candidates=None, fit_parameters=("damping.qua
         first_ranking = first_ranking or ranking
         best = ranking[0]
         predicted = best.heldout_error if held is not None else best.training_error
-        LOG.info("name: best candidate %s (predicted held-out error %.4g, dBIC %.4g)", best.effect, predicted, best.delta_bic)
+        LOG.info("name: best candidate %s (predicted held-out error %.4g, dBIC %.4g); ranking %s", best.effect, predicted,
+                 best.delta_bic, ", ".join(f"{c.effect} {c.heldout_error if held is not None else c.training_error:.4g}"
+                                           for c in ranking))
         white = sig["whiteness"]["white"]
         if predicted > err * (1.0 - (1.0 if white else 0.5) * min_gain):
             why = ("the residuals are white and no candidate promises min_gain" if white
