@@ -163,6 +163,14 @@ def test_shared_steps_members_agree_with_their_own_solves(wr10, base):
     np.testing.assert_array_equal(shared["snatch_events"].values, base["snatch_events"].values)
 
 
+def test_shared_steps_failure_says_the_chunk_shares_steps(wr10):
+    """A failed ensemble fails every member of its chunk: the error says so and how to find the member."""
+    from fpvjax.sim import SimulationError
+
+    with pytest.raises(SimulationError, match=r"max_steps = 50.*share one step size.*steps='independent'"):
+        sweep("WR10", {DIAG: K[:2]}, duration=DURATION, progress=False, db=wr10[1], steps="shared", max_steps=50)
+
+
 def test_ensemble_norm_is_the_worst_members_rms():
     from fpvjax.sim._simulate import member_rms_max_norm
 

@@ -113,7 +113,9 @@ def finish_chunk(job: SweepJob, launched) -> ChunkResult:
     try:
         check_result(codes, job.config.settings, job.config.max_steps, values=out)
     except Exception as err:
-        raise type(err)(f"sweep members {start}-{start + real - 1}: {err}") from None
+        shared = (" These members share one step size (steps='shared'), so one failing member fails them all. "
+                  "Suggested solution: rerun with steps='independent' to find the member.") if job.config.shared_steps else ""
+        raise type(err)(f"sweep members {start}-{start + real - 1}: {err}{shared}") from None
     summaries, series = [], [] if job.keep_series else None
     for i in range(real):
         member = {k: v[i] for k, v in out.items()}
