@@ -452,7 +452,8 @@ def test_effect_outside_the_library_is_not_claimed_and_the_learned_correction_he
 @pytest.mark.slow
 @pytest.mark.xfail(strict=True, reason="known gap (README Known limits): after surge drag (C_d 1.18 vs 2.0) the workflow "
                    "adds rope_slack (held-out 0.214 -> 0.184) and stops; pulley friction, 4th in step 2's screen and, "
-                   "when fitted fully (6 LM iterations), reaches 0.192: the joint fit stays near the drag-only optimum")
+                   "when fitted fully (6 LM iterations), reaches 0.192: the fitted base quadratic damping is collinear with the "
+                   "drag; the workflow has no backward elimination of it")
 def test_reference_study_one_physical_model_beats_per_case_damping(db):
     """Truth: viscous (Morison) surge drag and pulley friction, no fudge damping.  Per-case quadratic damping
     fitted to each held-out case itself (an oracle) fits worse than the discovered model fitted on other cases."""
