@@ -55,3 +55,32 @@ def test_static_gradient_matches_finite_difference(moored):
     fd = (float(surge_of_float1(0.245 + h)) - float(surge_of_float1(0.245 - h))) / (2 * h)
     assert g == pytest.approx(fd, rel=1e-5)
     assert g < 0  # more pretension pulls the upwave float further upwave
+
+
+@pytest.mark.parametrize("one_hot", [True, False])
+def test_float_points_and_loads_match_per_point_kinematics(monkeypatch, one_hot):
+    """The many-point kinematics (each float's rotation once; one-hot matmuls up to 16 floats, indexed
+    gathers / scatter-adds above) equal point_kinematics / point_load point by point, at large angles."""
+    import fpvjax.model._kinematics as K
+
+    monkeypatch.setattr(K, "ONE_HOT_MAX_BODIES", 16 if one_hot else 0)
+    rng = np.random.default_rng(3)
+    nb, npt = 4, 11
+    rest = jnp.asarray(rng.normal(size=(nb, 3)))
+    q = jnp.asarray(rng.normal(size=(nb, 6)) * np.array([0.1, 0.1, 0.1, 0.8, 0.6, 2.5]))  # yaw up to ~2.5 rad
+    v = jnp.asarray(rng.normal(size=(nb, 6)))
+    body = tuple(int(b) for b in rng.integers(0, nb, size=npt))
+    local = jnp.asarray(rng.normal(size=(npt, 3)))
+    force = jnp.asarray(rng.normal(size=(npt, 3)))
+    pos, vel, lever = K.float_points(rest, q, v, body, local)
+    loads = K.float_loads(nb, body, force, lever)
+    want_loads = np.zeros((nb, 6))
+    for p, b in enumerate(body):
+        pp, vp, rp = K.point_kinematics(rest[b], q[b], v[b], local[p])
+        np.testing.assert_allclose(pos[p], pp, rtol=0, atol=1e-14)
+        np.testing.assert_allclose(vel[p], vp, rtol=0, atol=1e-14)
+        np.testing.assert_allclose(lever[p], rp, rtol=0, atol=1e-14)
+        want_loads[b] += np.asarray(K.point_load(force[p], rp))
+    np.testing.assert_allclose(loads, want_loads, rtol=0, atol=1e-13)
+    for b in range(nb):  # a float without points carries nothing, every other one something
+        assert (float(np.abs(np.asarray(loads[b])).sum()) > 0) == (b in body)
