@@ -130,6 +130,16 @@ def member_steps(case, model, db, values, settings):
                               settings=settings).simulation.num_steps for k in values])
 
 
+def group_err(a, b, groups) -> dict:
+    """{group: largest |a - b| over the group's channels and the batch, relative to the largest |b| of the group}."""
+    err = {}
+    for group, suffixes in groups:
+        names = [k for k in b if k.endswith(suffixes)]
+        scale = max(float(np.max(np.abs(np.asarray(b[k])))) for k in names)
+        err[group] = max(float(np.max(np.abs(np.asarray(a[k]) - np.asarray(b[k])))) for k in names) / scale
+    return err
+
+
 def has_constant_step() -> bool:
     import dataclasses
 
@@ -214,18 +224,11 @@ def main(argv=None):
     tight_fn, tight_args, _ = batch_run(model, load, tm, tt, values, SolverSettings(rtol=1e-11, atol=1e-14), mesh)
     tight, _ = tight_fn(*tight_args)
 
-    def group_err(a, b):
-        err = {}
-        for group, suffixes in (("tension", ("_tension",)), ("translation", ("_surge", "_sway", "_heave")),
-                                ("rotation", ("_roll", "_pitch", "_yaw"))):
-            names = [k for k in b if k.endswith(suffixes)]
-            scale = max(float(np.max(np.abs(np.asarray(b[k])))) for k in names)
-            err[group] = max(float(np.max(np.abs(np.asarray(a[k]) - np.asarray(b[k])))) for k in names) / scale
-        return err
-
-    res["shared_steps_accuracy"] = {"shared_vs_independent": group_err(shared_out, ref),
-                                    "independent_vs_tight": group_err(ref, tight),
-                                    "shared_vs_tight": group_err(shared_out, tight),
+    groups = (("tension", ("_tension",)), ("translation", ("_surge", "_sway", "_heave")),
+              ("rotation", ("_roll", "_pitch", "_yaw")))
+    res["shared_steps_accuracy"] = {"shared_vs_independent": group_err(shared_out, ref, groups),
+                                    "independent_vs_tight": group_err(ref, tight, groups),
+                                    "shared_vs_tight": group_err(shared_out, tight, groups),
                                     "tight": {"rtol": 1e-11, "atol": 1e-14},
                                     "note": "largest difference over the batch, relative to each quantity's largest value"}
     log(f"shared-step accuracy (batch {loop_n}): {res['shared_steps_accuracy']}")
@@ -233,11 +236,7 @@ def main(argv=None):
         fixed_settings = SolverSettings(step=FIXED_DT)
         fn, a, cf = batch_run(model, load, tm, tt, values, fixed_settings, mesh)
         (fout, _), tf = timed(lambda: fn(*a), args.repeats)
-        err = {}
-        for group, suffixes in (("tension", ("_tension",)), ("heave", ("_heave",)), ("surge", ("_surge",))):
-            names = [k for k in ref if k.endswith(suffixes)]
-            scale = max(float(np.max(np.abs(np.asarray(ref[k])))) for k in names)
-            err[group] = max(float(np.max(np.abs(np.asarray(fout[k]) - np.asarray(ref[k])))) for k in names) / scale
+        err = group_err(fout, ref, (("tension", ("_tension",)), ("heave", ("_heave",)), ("surge", ("_surge",))))
         tf.update(compile_s=cf, dt=FIXED_DT, steps=int(round(DURATION / FIXED_DT)),
                   throughput=loop_n * DURATION / tf["median_s"], error_rel=err)
         res["fixed_step"] = tf

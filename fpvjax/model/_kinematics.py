@@ -13,6 +13,7 @@ the float as :math:`(F, r \times F)`, which keeps the connector power
 
 from __future__ import annotations
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 
@@ -99,7 +100,7 @@ def float_points(rest_positions, q, v, body_index, local):
 def float_loads(n_bodies: int, body_index, force, lever):
     """Generalised loads (nb, 6) of point forces (np, 3) [N] at lever arms (np, 3) [m] on floats ``body_index``
     (summed per float; :func:`point_load` per point)."""
-    load = jnp.concatenate([force, jnp.cross(lever, force)], axis=-1)
+    load = jax.vmap(point_load)(force, lever)
     if n_bodies <= ONE_HOT_MAX_BODIES:
         return _one_hot(body_index, n_bodies).T @ load
     return jnp.zeros((n_bodies, 6), dtype=load.dtype).at[jnp.asarray(body_index)].add(load)

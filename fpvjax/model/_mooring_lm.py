@@ -21,11 +21,10 @@ from __future__ import annotations
 import equinox as eqx
 import jax
 import jax.numpy as jnp
-import numpy as np
 
 from ..array import ArrayDefinition, MooringLine
 from ._forces import ForceElement, Param
-from ._kinematics import rotation_matrix
+from ._kinematics import float_loads, float_points
 from ._line import LumpedLine, line_dynamics, make_line, static_shape
 
 
@@ -54,16 +53,8 @@ class LumpedMassMooring(ForceElement):
     pulley: jnp.ndarray
     line: LumpedLine
 
-    def _select(self, model):
-        """(nl, nbody) one-hot matrix of the lines' floats: gathers and scatters become one matmul each."""
-        return jnp.asarray(np.eye(model.n_bodies)[list(self.body)])
-
     def _fairleads(self, q, v, model):
-        s = self._select(model)
-        qb, vb = s @ q, s @ v
-        lever = jnp.einsum("nij,nj->ni", rotation_matrix(qb[:, 3:]), self.fairlead)
-        pos = s @ model.body_position + qb[:, :3] + lever
-        return pos, vb[:, :3] + jnp.cross(vb[:, 3:], lever), lever
+        return float_points(model.body_position, q, v, self.body, self.fairlead)
 
     def initial_state(self, model, q=None):
         """The static shape of every line with the floats at ``q`` (nbody, 6) (None: at rest)."""
@@ -80,8 +71,7 @@ class LumpedMassMooring(ForceElement):
 
     def __call__(self, t, q, v, state, model):
         acc, length_acc, force, _, lever = self._dynamics(q, v, state, model)
-        load = jnp.concatenate([force, jnp.cross(lever, force)], axis=-1)
-        out = self._select(model).T @ load
+        out = float_loads(model.n_bodies, self.body, force, lever)
         return out, LineState(position=state.velocity, velocity=acc, length=state.length_rate, length_rate=length_acc)
 
     def tension(self, q, v, state, model):

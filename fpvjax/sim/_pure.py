@@ -100,10 +100,8 @@ def ensemble_channels(model, member, values, loads, t_motion, t_tension, *, dura
     """
     settings = settings or SolverSettings()
     max_steps = max_steps or settings.max_steps or default_max_steps(duration)
-    if statics is None:
-        y0s, q_statics = jax.vmap(lambda v: start_state(member(model, v), q0, v0, from_rest))(values)
-    else:
-        y0s, q_statics = jax.vmap(lambda v, st: start_state(member(model, v), q0, v0, from_rest, st))(values, statics)
+    y0s, q_statics = jax.vmap(lambda v, st: start_state(member(model, v), q0, v0, from_rest, st),
+                              in_axes=(0, None if statics is None else 0))(values, statics)
     (motion, tension), result, _ = solve_ensemble(model, member, values, loads, y0s,
                                                   (jnp.asarray(t_motion), jnp.asarray(t_tension)), float(duration),
                                                   settings, max_steps, load_batched)

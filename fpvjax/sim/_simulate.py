@@ -84,9 +84,7 @@ class SolverSettings:
             if not self.step > 0:
                 raise ValueError(f"step must be a positive time step in seconds, got {self.step!r}.")
             return diffrax.ConstantStepSize()
-        if norm is not None:
-            return diffrax.PIDController(rtol=self.rtol, atol=self.atol, norm=norm)
-        return diffrax.PIDController(rtol=self.rtol, atol=self.atol)
+        return diffrax.PIDController(rtol=self.rtol, atol=self.atol, **({} if norm is None else {"norm": norm}))
 
     def make_adjoint(self, duration=None):
         if self.adjoint == "recursive":
@@ -161,6 +159,9 @@ def solve(model: Model, load, y0: State, t_save: tuple, t1, settings: SolverSett
 def _ensemble_field(t, y, args, *, member, load_batched):
     model, values, loads, minvs, unravel = args
 
+    # The member's model is set inside the right-hand side (a few scalar updates of the swept leaves), so
+    # the unswept matrices stay shared by all members: a vmap-built batch of models would copy every leaf
+    # per member and turn the radiation matrix-vector products into memory-bound batched ones.
     def one(v, load, minv, yi):
         return ravel_pytree(member(model, v).vector_field(t, unravel(yi), (load, minv)))[0]
 

@@ -142,12 +142,9 @@ def ensemble_members(model, loads, values, t_motion, t_tension, q0, v0, config: 
     out, codes = ensemble_channels(model, member, values, loads, t_motion, t_tension, duration=config.duration,
                                    settings=config.settings, max_steps=config.max_steps, q0=q0, v0=v0,
                                    from_rest=config.from_rest, statics=statics, load_batched=config.load_batched)
-    load_axis = 0 if config.load_batched else None
     extras = lambda v, ld, o, st: _with_extras(member(model, v), ld, t_motion, o, config, st)  # noqa: E731
-    if statics is None:
-        out = jax.vmap(lambda v, ld, o: extras(v, ld, o, None), in_axes=(0, load_axis, 0))(values, loads, out)
-    else:
-        out = jax.vmap(extras, in_axes=(0, load_axis, 0, 0))(values, loads, out, statics)
+    out = jax.vmap(extras, in_axes=(0, 0 if config.load_batched else None, 0, None if statics is None else 0))(
+        values, loads, out, statics)
     return out, codes
 
 
