@@ -71,6 +71,10 @@ def main(argv=None) -> int:
             truth = hidden.get(s["effect"], {}).get(param)
             print(f"{i:<4d} {s['effect']:16s} {name:44s} {v['value']:12.5g} {v['std_error']:10.2g} "
                   f"{truth if truth is not None else '-':>12} {s['heldout_error_before']:12.4g} -> {s['heldout_error_after']:.4g}")
+    for e in d["eliminations"]:
+        print(f"backward elimination after {e['after_effect']}: {e['parameter']} (was {e['value_before']:.4g}) "
+              f"{'dropped' if e['dropped'] else 'kept'}; held-out {e['heldout_error_before']:.4g} with it, "
+              f"{e['heldout_error_after']:.4g} without")
     f = d["final"]
     print(f"\nfinal: {', '.join(f['effects']) or 'nothing earned its parameters'}; held-out error {f['heldout_error']:.4g}; "
           f"residuals {'white' if f['residual_white'] else 'not white'}; hidden: {', '.join(hidden) or 'unknown (measured)'}")

@@ -222,16 +222,19 @@ def test_water_absorption_sinks_a_wall_sided_float_by_f_times_draft(array, db):
 _RUNS: dict = {}
 
 
-def synthetic(hidden, case, seed, db, *, extra=None):
+def synthetic(hidden, case, seed, db, *, extra=None, params=None):
     """A cached synthetic run of ``case`` with ``hidden`` {effect: {param: value}} in its truth (5 % noise, the
-    default load-cell resolution and a random time offset from the seed)."""
+    default load-cell resolution and a random time offset from the seed); base leaves ``params`` (default
+    ``TRUTH_DAMPING``)."""
     from fpvjax.discover import synthetic_run
 
-    key = (json.dumps(hidden, sort_keys=True), case, seed, None if extra is None else extra.name)
+    params = TRUTH_DAMPING if params is None else params
+    key = (json.dumps(hidden, sort_keys=True), case, seed, None if extra is None else extra.name,
+           json.dumps(params, sort_keys=True))
     if key not in _RUNS:
         if extra is None:
             _RUNS[key] = synthetic_run(case, hidden, candidates=CANDIDATES, db=db, duration=DURATION, seed=seed,
-                                       noise_frac=NOISE, params=TRUTH_DAMPING)
+                                       noise_frac=NOISE, params=params)
         else:
             from fpvjax.calibrate import synthesize
             from fpvjax.discover import truth_model
@@ -242,9 +245,9 @@ def synthetic(hidden, case, seed, db, *, extra=None):
     return _RUNS[key]
 
 
-def scenario(hidden, db, *, seed=0, train=TRAIN, holdout=HOLDOUT, extra=None):
-    tr = [synthetic(hidden, c, 10 * seed + i, db, extra=extra) for i, c in enumerate(train)]
-    ho = [synthetic(hidden, c, 10 * seed + 5 + i, db, extra=extra) for i, c in enumerate(holdout)]
+def scenario(hidden, db, *, seed=0, train=TRAIN, holdout=HOLDOUT, extra=None, params=None):
+    tr = [synthetic(hidden, c, 10 * seed + i, db, extra=extra, params=params) for i, c in enumerate(train)]
+    ho = [synthetic(hidden, c, 10 * seed + 5 + i, db, extra=extra, params=params) for i, c in enumerate(holdout)]
     return tr, ho
 
 
@@ -352,6 +355,46 @@ def test_no_hidden_effect_no_discovery(db):
           f"predicts {best.heldout_error:.4g}; white {result.final['residual_white']}")
 
 
+def test_only_damping_leaves_have_a_neutral_value_to_drop():
+    """Backward elimination pins a fudge damping at zero; a stiffness or a mass has no neutral value."""
+    from fpvjax.calibrate._transforms import FitParameter
+    from fpvjax.discover._workflow import neutral_value
+
+    quad = FitParameter("damping.quadratic.surge", "N/(m/s)^2", 4.5, "log")
+    assert quad.to_physical(neutral_value(quad)) == pytest.approx(4.5e-9)
+    lin = FitParameter("damping.linear.heave", "N/(m/s)", 0.2, "linear", scale=0.1)
+    assert float(lin.to_physical(neutral_value(lin))) == 0.0
+    bounded = FitParameter("damping.linear.surge", "N/(m/s)", 0.2, "linear", lower=0.0, upper=1.0)
+    assert float(bounded.to_physical(neutral_value(bounded))) < 1e-15
+    for p in (FitParameter("ropes.straight.stiffness", "N/m", 183.0), FitParameter("body.mass", "kg", 0.0135),
+              FitParameter("damping.quadratic.surge", "N/(m/s)^2", 4.5, "log", lower=1.0, upper=10.0)):
+        assert neutral_value(p) is None, p.name
+
+
+def test_backward_elimination_drops_the_fudge_damping_a_physical_drag_replaces(db):
+    """Truth: viscous surge drag (C_d 2.0) and no quadratic damping.  The base fit's quadratic damping stands in for
+    the drag; once the drag is added the damping is tested, found unneeded (the held-out error falls without it)
+    and dropped, and the drag coefficient fitted without it is the truth within 15 %."""
+    from fpvjax.discover import discover
+
+    hidden = {"drag_surge": {"drag_coefficient": 2.0}}
+    tr, ho = scenario(hidden, db, seed=6, params={"damping.quadratic.surge": 0.0})
+    result = discover(tr, ho, candidates=("drag_surge", "pulley_friction"), db=db, max_steps=1)
+    assert result.effects == ["drag_surge"], [(s.effect, s.heldout_error) for s in result.ranking]
+    assert result.dropped == ["damping.quadratic.surge"], [e.to_dict() for e in result.eliminations]
+    drop = result.eliminations[0]
+    assert drop.heldout_error_after <= drop.heldout_error_before and drop.value_before > 0
+    assert result.final["heldout_error"] <= min(drop.heldout_error_after, 1.5 * NOISE_FLOOR), result.final["heldout_error"]
+    params = result.final["parameters"]
+    assert "damping.quadratic.surge" not in params and result.final["dropped"] == ["damping.quadratic.surge"]
+    cd = params["effect.drag_surge.drag_coefficient"]["value"]
+    assert abs(cd - 2.0) <= 0.15 * 2.0, cd
+    d = result.to_dict()
+    assert d["dropped"] == ["damping.quadratic.surge"] and d["eliminations"][0]["dropped"] is True
+    print(f"backward elimination: damping {drop.value_before:.4g} dropped, held-out {drop.heldout_error_before:.4g} -> "
+          f"{drop.heldout_error_after:.4g} (final {result.final['heldout_error']:.4g}), C_d {cd:.4g} (truth 2.0)")
+
+
 # ------------------------------------------------------------------------------- exhaustive (-m slow)
 #: Hidden effects and values: each leaves a residual several times the noise in 6 s records.
 HIDDEN = {
@@ -450,13 +493,12 @@ def test_effect_outside_the_library_is_not_claimed_and_the_learned_correction_he
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="known gap (README Known limits): after surge drag (C_d 1.18 vs 2.0) the workflow "
-                   "adds rope_slack (held-out 0.214 -> 0.184) and stops; pulley friction, 4th in step 2's screen and, "
-                   "when fitted fully (6 LM iterations), reaches 0.192: the fitted base quadratic damping is collinear with the "
-                   "drag; the workflow has no backward elimination of it")
 def test_reference_study_one_physical_model_beats_per_case_damping(db):
-    """Truth: viscous (Morison) surge drag and pulley friction, no fudge damping.  Per-case quadratic damping
-    fitted to each held-out case itself (an oracle) fits worse than the discovered model fitted on other cases."""
+    """Truth: viscous (Morison) surge drag and pulley friction, no fudge damping; the base model has one quadratic
+    surge damping.  Both effects are named, the damping is dropped once the drag stands in its place (backward
+    elimination), the drag coefficient is the truth within 15 %, and per-case quadratic damping fitted to each
+    held-out case itself (an oracle) fits worse than the discovered model fitted on other cases.  (The friction is
+    named but underestimated: the README's discovery section gives the figures.)"""
     from fpvjax.discover import DiscoveryProblem, discover, per_case_baseline, synthetic_run
 
     hidden = {"drag_surge": {"drag_coefficient": 2.0}, "pulley_friction": {"friction_force": 1.5e-3}}
@@ -468,6 +510,13 @@ def test_reference_study_one_physical_model_beats_per_case_damping(db):
     result = discover(None, problem=problem)
     baseline = per_case_baseline(problem)
     assert set(hidden) <= set(result.effects), result.effects
-    assert result.final["heldout_error"] < baseline["error"], (result.final["heldout_error"], baseline)
-    print(f"reference study: discovered {result.effects}, held-out {result.final['heldout_error']:.4g}; per-case damping "
+    assert result.dropped == ["damping.quadratic.surge"], [e.to_dict() for e in result.eliminations]
+    values = result.final["parameters"]
+    cd = values["effect.drag_surge.drag_coefficient"]["value"]
+    assert abs(cd - 2.0) <= 0.15 * 2.0, cd
+    assert values["effect.pulley_friction.friction_force"]["value"] > 0
+    assert result.final["heldout_error"] < 0.5 * baseline["error"], (result.final["heldout_error"], baseline)
+    print(f"reference study: discovered {result.effects}, dropped {result.dropped}, C_d {cd:.4g}, friction "
+          f"{1e3 * values['effect.pulley_friction.friction_force']['value']:.3g} mN; held-out "
+          f"{result.final['heldout_error']:.4g}; per-case damping "
           f"(fitted on each held-out case) {baseline['error']:.4g}: {baseline['per_run']}")

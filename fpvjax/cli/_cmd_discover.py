@@ -20,6 +20,8 @@ def register(sub):
                                                                 "(default 0.05)")
     p.add_argument("--max-steps", type=int, default=3, help="most effects to add (default 3)")
     p.add_argument("--refine", type=int, default=2, help="leading candidates fitted fully at each step (default 2)")
+    p.add_argument("--no-backward", action="store_true", help="keep the base fudge parameters (damping.*) in after "
+                                                              "an effect is added (default: drop those no longer needed)")
     p.add_argument("--t-start", type=float, help="start of the fitted window [s] (default: one wave period)")
     p.add_argument("--learned", action="store_true", help="if no library effect fits a non-white residual, train the "
                                                           "learned correction and regress it onto the library")
@@ -51,6 +53,7 @@ def run(args):
         raise CliError("--report needs held-out runs to show the gap on: add --holdout RUN.nc.")
     result = discover(list(args.measured), list(args.holdout), candidates=candidates, fit_parameters=fit,
                       min_gain=args.min_gain, max_steps=args.max_steps, n_refine=args.refine, learned=args.learned,
+                      backward=not args.no_backward,
                       array=array_from(args.array),
                       t_start=args.t_start, progress=not args.json)
     out = result.to_dict()
@@ -60,6 +63,8 @@ def run(args):
     for s in out["steps"]:
         params = ", ".join(f"{n} = {v['value']:.4g} ± {v['std_error']:.2g} {v['unit']}" for n, v in s["parameters"].items())
         text.append(f"+ {s['effect']}: {params}; held-out {s['heldout_error_before']:.4g} -> {s['heldout_error_after']:.4g}")
+        text += [f"  - {e['parameter']} dropped (held-out {e['heldout_error_before']:.4g} -> {e['heldout_error_after']:.4g})"
+                 for e in out["eliminations"] if e["dropped"] and e["after_effect"] == s["effect"]]
     f = out["final"]
     text.append(f"final: {', '.join(f['effects']) or 'no effect earned its parameters'}; held-out error "
                 f"{f['heldout_error']:.4g}; residuals {'white' if f['residual_white'] else 'not white'}")

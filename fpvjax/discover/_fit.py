@@ -97,7 +97,8 @@ class Fit:
         block_id: residual block (run, channel) per row.
         loss: sum of squared residuals; bic: information criterion; n_model_params: freed model parameters.
         values, std_errors: {name: SI} of the freed model parameters; offsets: {run: s}.
-        warnings: identifiability warnings; iterations.
+        warnings: identifiability warnings; iterations; converged: the optimiser met a stopping rule (not
+            ``max_iterations``).
     """
 
     x: np.ndarray
@@ -113,6 +114,7 @@ class Fit:
     offsets: dict = field(default_factory=dict)
     warnings: list = field(default_factory=list)
     iterations: int = 0
+    converged: bool = True
 
     @property
     def error(self) -> float:
@@ -145,7 +147,9 @@ def fit(problem, active, x_start, *, max_iterations: int = 8, ftol: float = 1e-4
     if sub.last is None or not np.array_equal(sub.last[0], x):
         sub.jacobian(out.x)
     _, r, jac = sub.last
-    return finish(problem, x, sub.active, r, jac, iterations=out.iterations, runs=runs)
+    result = finish(problem, x, sub.active, r, jac, iterations=out.iterations, runs=runs)
+    result.converged = bool(out.converged)
+    return result
 
 
 def finish(problem, x, active, r, jac, iterations: int = 0, runs=None) -> Fit:

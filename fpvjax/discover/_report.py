@@ -87,6 +87,12 @@ def summary_markdown(result, errors_before: dict, errors_after: dict) -> str:
         lines += ["", f"Held-out error {s['heldout_error_before']:.4g} -> {s['heldout_error_after']:.4g} "
                   f"({100 * (1 - s['heldout_error_after'] / s['heldout_error_before']):.0f} % less), dBIC {s['delta_bic']:.4g}.",
                   f"Why: it explained the residual signature: {s['explained']}.", ""]
+        for e in d.get("eliminations", []):
+            if e["after_effect"] == s["effect"]:
+                verdict = "dropped (pinned at zero)" if e["dropped"] else "kept"
+                lines += [f"Backward elimination: `{e['parameter']}` (was {e['value_before']:.4g}) {verdict}: held-out error "
+                          f"{e['heldout_error_before']:.4g} with it, {e['heldout_error_after']:.4g} without, "
+                          f"dBIC {e['delta_bic']:.4g}.", ""]
     if d["rejected"]:
         r = d["rejected"]
         lines += [f"Stopped: the best remaining candidate, {r['effect']}, does not earn its parameters (held-out "

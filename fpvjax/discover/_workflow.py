@@ -1,4 +1,4 @@
-r"""The discrepancy workflow: compare, locate, name, add and show, by greedy forward selection.
+r"""The discrepancy workflow: compare, locate, name, add, drop and show (forward selection, backward elimination).
 
 1. **Compare**: fit the base parameters (and each training run's time offset) to the
    training runs; evaluate on the held-out runs.
@@ -11,11 +11,25 @@ r"""The discrepancy workflow: compare, locate, name, add and show, by greedy for
    it); the step predicts its training BIC and its held-out error (the held-out
    Jacobian at the current model, held-out offsets re-fitted).  Candidates are ranked by
    predicted held-out error (cross-validated loss).
-4. **Add**: the ``n_refine`` leading candidates (default 2) are fitted fully
-   (Levenberg-Marquardt with the base parameters, the effects chosen so far and the
-   offsets) and judged by their *actual* held-out error; the best one is the step's.  It is kept when it earns its parameters: the held-out error falls by
-   at least ``min_gain`` (relative) **and** the training BIC falls.  Then repeat from 3,
+4. **Add**: the leading candidates are fitted fully (Levenberg-Marquardt with the base
+   parameters, the effects chosen so far and the offsets) and judged by their *actual*
+   held-out error; the best one is the step's.  Leading means the ``n_refine`` best
+   (default 2) and every other candidate whose predicted error is within
+   ``refine_band`` (default 5 %) of the best's: where the screen cannot tell the
+   candidates apart, its order is no evidence.  The screen only stops the search
+   outright when the residuals are white and no candidate promises ``min_gain``; a
+   non-white residual is always followed by full fits, because the linearisation at
+   the neutral value underestimates strongly nonlinear effects (Coulomb friction: its
+   Gauss-Newton step from zero can predict a small fraction of the gain its fit then
+   finds).  The step's effect is kept when it earns its parameters: the held-out error
+   falls by at least ``min_gain`` (relative) **and** the training BIC falls.  Then repeat from 3,
    until no candidate earns its parameters, the residuals are white, or ``max_steps``.
+5. **Drop** (backward elimination, after every accepted addition): each base parameter
+   that is a fudge term with a neutral value of zero (the ``damping.*`` leaves, e.g. the
+   quadratic surge damping a reference study fits per case) is pinned at zero and the
+   rest refitted; it is dropped when the held-out error does not rise.  A fitted fudge
+   damping is nearly collinear with physical dissipation (viscous drag, friction): left
+   in, it absorbs part of the effects found later and biases their fitted values.
 
 The held-out gain guards against the BIC's optimism when residuals are correlated
 (a missing effect leaves structure, so the white-noise likelihood overstates the
@@ -64,7 +78,11 @@ class Score:
 
 @dataclass
 class Step:
-    """One accepted (or the last rejected) addition."""
+    """One accepted (or the last rejected) addition.
+
+    ``heldout_error_after`` and ``parameters`` are those of the model after the step, backward elimination
+    included (the error of the addition alone is then the :class:`Drop`'s ``heldout_error_before``).
+    """
 
     effect: str
     parameters: dict
@@ -85,6 +103,24 @@ class Step:
 
 
 @dataclass
+class Drop:
+    """A base parameter tested for elimination after an accepted addition (see the module doc, step 5)."""
+
+    parameter: str
+    after_effect: str
+    value_before: float
+    heldout_error_before: float
+    heldout_error_after: float
+    delta_bic: float
+    dropped: bool
+
+    def to_dict(self) -> dict:
+        return {"parameter": self.parameter, "after_effect": self.after_effect, "value_before": self.value_before,
+                "heldout_error_before": self.heldout_error_before, "heldout_error_after": self.heldout_error_after,
+                "delta_bic": self.delta_bic, "dropped": self.dropped}
+
+
+@dataclass
 class DiscoveryResult:
     """What the workflow found (see :func:`discover`)."""
 
@@ -99,6 +135,12 @@ class DiscoveryResult:
     fits: list = field(default_factory=list, repr=False)
     heldouts: list = field(default_factory=list, repr=False)
     learned: dict | None = None
+    eliminations: list = field(default_factory=list)
+
+    @property
+    def dropped(self) -> list[str]:
+        """Base parameters the backward elimination pinned at zero."""
+        return [d.parameter for d in self.eliminations if d.dropped]
 
     @property
     def effects(self) -> list[str]:
@@ -108,6 +150,7 @@ class DiscoveryResult:
         out = {"steps": [s.to_dict() for s in self.steps], "final": self.final,
                "ranking": [s.to_dict() for s in self.ranking], "base": self.base,
                "rejected": self.rejected.to_dict() if self.rejected else None,
+               "eliminations": [e.to_dict() for e in self.eliminations], "dropped": self.dropped,
                "signature_before": _jsonable(self.signature_before), "signature_after": _jsonable(self.signature_after),
                "simulations": {"jacobians": self.problem.n_jacobian, "tangents_per_jacobian": self.problem.n_params}}
         if self.learned is not None:
@@ -158,6 +201,70 @@ def screen(problem, current, held, remaining) -> list[Score]:
     return sorted(scores, key=key)
 
 
+def neutral_value(param) -> float | None:
+    """The unconstrained value at which a base parameter is switched off (zero), or None when it has no neutral
+    value (a stiffness or a mass is physics, not a fudge term) and cannot be eliminated."""
+    if not param.name.startswith("damping."):
+        return None
+    if param.bounded:  # a bound at zero on a linear scale is reached at the sigmoid's far end; any other is no zero
+        return -40.0 if param.transform == "linear" and param.lower == 0 else None
+    if param.transform == "log":
+        return math.log(1e-9)  # 1e-9 of its start: zero to every digit that matters, and a vanishing column
+    return -param.initial / param.scale
+
+
+def eliminate(problem, current, held, err, effect: str, *, iterations: int, progress: bool = False):
+    """Backward elimination after adding ``effect`` (module doc, step 5).
+
+    Returns (fit, held-out, error, [Drop, ...]) of the model with the dropped parameters pinned at zero (the inputs
+    when nothing is dropped).
+    """
+    records = []
+    for name in problem.base_fit:
+        i = problem.names.index(name)
+        u0 = neutral_value(problem.params[i])
+        if u0 is None or i not in current.active:
+            continue
+        x = current.x.copy()
+        x[i] = u0
+        active = [j for j in current.active if j != i]
+        value = float(problem.params[i].to_physical(current.x[i]))
+        try:
+            # Judged converged: the drag coefficient (say) the fudge term had held down needs more than one round
+            # to take its place, and a half-finished trial would keep a term the data no longer need.
+            trial = _converge(problem, fit(problem, active, x, max_iterations=iterations, progress=progress), iterations)
+            held_new = heldout(problem, trial.x) if held is not None else None
+        except SimulationError:
+            LOG.info("drop: the model without %s cannot be simulated; kept", name)
+            continue
+        err_new = held_new.error if held_new is not None else trial.error
+        d_bic = trial.bic - current.bic
+        # Without held-out runs the only judge is the information criterion.
+        keep_out = err_new <= err if held is not None else d_bic < 0
+        records.append(Drop(name, effect, value, err, err_new, d_bic, bool(keep_out)))
+        if keep_out:
+            LOG.info("drop: %s (was %.4g) is no longer needed after %s (held-out %.4g -> %.4g, dBIC %.4g)", name, value,
+                     effect, err, err_new, d_bic)
+            current, held, err = trial, held_new, err_new
+        else:
+            LOG.info("drop: %s is still needed after %s (held-out %.4g -> %.4g without it)", name, effect, err, err_new)
+    return current, held, err, records
+
+
+def _converge(problem, current, iterations: int, progress: bool = False):
+    """Fit on a model whose fit stopped at its iteration limit (one more round of ``iterations``).
+
+    Every candidate is judged against the current model: left unconverged, each candidate's full fit would also
+    finish the current model's fit and claim that gain as its own (seen after a drop: every candidate "won"
+    8 % by finishing the drag coefficient's fit).
+    """
+    if current.converged:
+        return current
+    LOG.info("fit: the current model stopped at its iteration limit; fitted on for %d more", iterations)
+    more = fit(problem, current.active, current.x, max_iterations=iterations, progress=progress)
+    return more if more.loss < current.loss else current
+
+
 def _explained(before: dict, after: dict) -> str:
     """Which part of the residual an addition removed: the family and band whose energy fell most."""
     best, text = 0.0, "no residual signature changed"
@@ -192,7 +299,7 @@ def _signature_of(problem, f, held) -> dict:
 
 def discover(train, holdout=(), *, candidates=None, fit_parameters=("damping.quadratic.surge",), min_gain: float = 0.05,
              max_steps: int = 3, base_iterations: int = 8, refine_iterations: int = 6, n_refine: int = 2,
-             problem: DiscoveryProblem | None = None,
+             refine_band: float = 0.05, backward: bool = True, problem: DiscoveryProblem | None = None,
              learned: bool = False, progress: bool = False, **problem_kwargs) -> DiscoveryResult:
     """Find, name and add the effects the model is missing (module doc).
 
@@ -204,6 +311,9 @@ def discover(train, holdout=(), *, candidates=None, fit_parameters=("damping.qua
         max_steps: most effects to add.
         base_iterations, refine_iterations: Levenberg-Marquardt iterations of the base and the candidate fits.
         n_refine: leading candidates (by the linearised screen) fitted fully at each step; the best held-out wins.
+        refine_band: also fitted fully: every candidate whose predicted error is within this fraction of the best's.
+        backward: after every accepted addition, test whether the base fudge parameters (``damping.*``) are still
+            needed and drop those whose removal does not raise the held-out error (module doc, step 5).
         problem: a ready :class:`DiscoveryProblem` (then ``train``, ``holdout`` and problem arguments are unused).
         learned: when no library effect earns its place but the residual is not white, train the learned
             correction (:func:`fpvjax.discover.learned_correction`) and regress it onto the library.
@@ -213,19 +323,22 @@ def discover(train, holdout=(), *, candidates=None, fit_parameters=("damping.qua
     """
     if not (isinstance(min_gain, (int, float)) and 0 <= min_gain < 1):
         raise ValueError(f"min_gain must be a fraction in [0, 1), got {min_gain!r}.")
+    if not (isinstance(refine_band, (int, float)) and refine_band >= 0):
+        raise ValueError(f"refine_band must be a non-negative fraction, got {refine_band!r}.")
     if problem is None:
         problem = DiscoveryProblem(train, holdout, candidates=candidates, fit=fit_parameters, **problem_kwargs)
     base_idx = [problem.names.index(n) for n in problem.base_fit]
     offsets = [problem.offset_index(k) for k in problem.train_runs]
     LOG.info("compare: fitting the base model %s", problem.base_fit)
     current = fit(problem, base_idx + offsets, problem.x0(), max_iterations=base_iterations, progress=progress)
+    current = _converge(problem, current, refine_iterations, progress)
     held = heldout(problem, current.x) if problem.holdout_runs else None
     err = held.error if held is not None else current.error
     sig0 = _signature_of(problem, current, held)
     LOG.info("base: training error %.4g, held-out error %.4g; residual %s", current.error, err, describe(sig0))
     base = {"parameters": _param_table(problem, current, problem.base_fit), "training_error": current.error,
             "heldout_error": err, "time_offsets": current.offsets, "signature": describe(sig0)}
-    steps, rejected, first_ranking, fits, helds = [], None, [], [current], [held]
+    steps, rejected, first_ranking, fits, helds, drops = [], None, [], [current], [held], []
     remaining = list(problem.candidates)
     sig = sig0
     for _ in range(max_steps):
@@ -239,17 +352,17 @@ def discover(train, holdout=(), *, candidates=None, fit_parameters=("damping.qua
                  best.delta_bic, ", ".join(f"{c.effect} {c.heldout_error if held is not None else c.training_error:.4g}"
                                            for c in ranking))
         white = sig["whiteness"]["white"]
-        if predicted > err * (1.0 - (1.0 if white else 0.5) * min_gain):
-            why = ("the residuals are white and no candidate promises min_gain" if white
-                   else "its predicted held-out gain is below half of min_gain")
+        if white and predicted > err * (1.0 - min_gain):
             rejected = Step(best.effect, {n: {"value": v} for n, v in best.parameters.items()}, best.heldout_error, err,
-                            predicted, best.delta_bic, False, why, ranking)
+                            predicted, best.delta_bic, False,
+                            "the residuals are white and no candidate promises min_gain", ranking)
             break
-        # The linearisation at the neutral value underestimates strongly nonlinear effects (friction: the
-        # first Gauss-Newton step predicted a third of the gain the fit then found), so the leading
-        # candidates are all fitted fully and judged by their actual held-out error.
+        # The linearisation at the neutral value underestimates strongly nonlinear effects, so the leading
+        # candidates are all fitted fully and judged by their actual held-out error (module doc, step 4).
+        score = (lambda c: c.heldout_error) if held is not None else (lambda c: c.training_error)
+        leaders = [c for i, c in enumerate(ranking) if i < max(1, n_refine) or score(c) <= score(best) * (1 + refine_band)]
         trials = []
-        for cand in ranking[:max(1, n_refine)]:
+        for cand in leaders:
             extra = list(problem.candidate_index[cand.effect])
             x_start = current.x.copy()
             for i, name in zip(extra, cand.parameters):
@@ -288,6 +401,18 @@ def discover(train, holdout=(), *, candidates=None, fit_parameters=("damping.qua
             steps.append(step)
             LOG.info("add: %s earns its parameters (held-out %.4g -> %.4g); %s", best.effect, err, err_new, step.explained)
             current, held, err, sig = refined, held_new, err_new, sig_new
+            before = current
+            if backward:
+                current, held, err, records = eliminate(problem, current, held, err, best.effect,
+                                                        iterations=refine_iterations, progress=progress)
+                drops += records
+            current = _converge(problem, current, refine_iterations, progress)
+            if current is not before:
+                held = heldout(problem, current.x) if held is not None else None
+                err = held.error if held is not None else current.error
+                sig = _signature_of(problem, current, held)
+                step.heldout_error_after = err
+                step.parameters = _param_table(problem, current, [problem.names[i] for i in extra])
             fits.append(current)
             helds.append(held)
             remaining.remove(best.effect)
@@ -295,13 +420,17 @@ def discover(train, holdout=(), *, candidates=None, fit_parameters=("damping.qua
             rejected = step
             LOG.info("stop: %s does not earn its parameters (held-out %.4g -> %.4g, dBIC %.4g)", best.effect, err, err_new, d_bic)
             break
-    all_names = problem.base_fit + [problem.names[i] for s in steps for i in problem.candidate_index[s.effect]]
+    dropped = {d.parameter for d in drops if d.dropped}
+    all_names = [n for n in problem.base_fit if n not in dropped] + [
+        problem.names[i] for s in steps for i in problem.candidate_index[s.effect]]
     final = {"heldout_error": err, "training_error": current.error, "residual_white": bool(sig["whiteness"]["white"]),
-             "effects": [s.effect for s in steps], "parameters": _param_table(problem, current, all_names),
+             "effects": [s.effect for s in steps], "dropped": sorted(dropped),
+             "parameters": _param_table(problem, current, all_names),
              "time_offsets": {**current.offsets, **(held.offsets if held is not None else {})},
              "signature": describe(sig), "warnings": current.warnings}
     result = DiscoveryResult(steps=steps, rejected=rejected, base=base, final=final, ranking=first_ranking,
-                             signature_before=sig0, signature_after=sig, problem=problem, fits=fits, heldouts=helds)
+                             signature_before=sig0, signature_after=sig, problem=problem, fits=fits, heldouts=helds,
+                             eliminations=drops)
     if learned and not sig["whiteness"]["white"]:
         from ._learned import learned_correction
 
