@@ -14,8 +14,10 @@ cell's rounding, a random time offset); the workflow is only given the runs.  (2
 fitted to the training runs.  (3) **Locate**: the residual's signature (bands around
 f, 2f, 3f, offsets, slack spikes, scaling across cases, whiteness).  (4) **Name**: every
 library candidate is fitted jointly with the base model in one Gauss-Newton step and
-ranked by its predicted held-out error.  (5) **Add**: the best one is fitted fully and
-kept if it cuts the held-out error by 5 % and lowers the BIC; repeat.  (6) The report
+ranked by its predicted held-out error.  (5) **Add**: the leading ones are fitted fully and
+the best is kept if it cuts the held-out error by 5 % and lowers the BIC; then (backward
+elimination) the base damping is pinned at zero and dropped if the held-out error does not
+rise without it; repeat.  (6) The report
 (``summary.md``, ``result.json``, overlays, residual spectra, per-channel errors) goes to
 ``calibrate/results/discover_hidden_effect/``, and the table below compares what was
 found with what was hidden.

@@ -54,3 +54,19 @@ def test_rope_stiffness_script_recovers_both_stiffnesses(tmp_path):
     d = _run("rope_stiffness.py", tmp_path / "ropes", "--duration", "6")
     for name, truth in (("ropes.straight.stiffness", 160.0), ("ropes.diagonal.stiffness", 110.0)):
         assert d["parameters"][name]["value"] == pytest.approx(truth, rel=0.10), (name, d["parameters"][name])
+
+
+@pytest.mark.slow
+def test_discover_hidden_effect_script_names_the_hidden_friction(tmp_path):
+    """The end-to-end discovery script on its default scenario (2 mN pulley friction hidden in WR2 + WR5, WR3 held
+    out): friction found and nothing else, the report written, the damping kept (it is real in the truth)."""
+    out = tmp_path / "discover"
+    res = subprocess.run([sys.executable, str(ROOT / "calibrate" / "discover_hidden_effect.py"), "--out", str(out)],
+                         capture_output=True, text=True, timeout=1800, cwd=ROOT)
+    assert res.returncode == 0, res.stderr[-3000:]
+    found = json.loads((out / "hidden.json").read_text())
+    assert found == {"hidden": {"pulley_friction": {"friction_force": pytest.approx(2e-3)}}, "found": ["pulley_friction"]}
+    result = json.loads((out / "result.json").read_text())
+    assert result["dropped"] == [] and result["eliminations"][0]["dropped"] is False
+    assert "backward elimination after pulley_friction: damping.quadratic.surge" in res.stdout
+    assert (out / "summary.md").read_text().count("Backward elimination") == 1

@@ -21,9 +21,12 @@ r"""The discrepancy workflow: compare, locate, name, add, drop and show (forward
    non-white residual is always followed by full fits, because the linearisation at
    the neutral value underestimates strongly nonlinear effects (Coulomb friction: its
    Gauss-Newton step from zero can predict a small fraction of the gain its fit then
-   finds).  The step's effect is kept when it earns its parameters: the held-out error
-   falls by at least ``min_gain`` (relative) **and** the training BIC falls.  Then repeat from 3,
-   until no candidate earns its parameters, the residuals are white, or ``max_steps``.
+   finds).  A candidate whose fitted parameters all stay below their typical sizes is
+   fitted once more from those sizes, and the lower training loss is kept (Coulomb
+   friction has a spurious minimum near zero).  The step's effect is kept when it earns
+   its parameters: the held-out error falls by at least ``min_gain`` (relative) **and**
+   the training BIC falls.  Then repeat from 3, until no candidate earns its parameters,
+   the residuals are white, or ``max_steps``.
 5. **Drop** (backward elimination, after every accepted addition): each base parameter
    that is a fudge term with a neutral value of zero (the ``damping.*`` leaves, e.g. the
    quadratic surge damping a reference study fits per case) is pinned at zero and the
@@ -251,6 +254,30 @@ def eliminate(problem, current, held, err, effect: str, *, iterations: int, prog
     return current, held, err, records
 
 
+def _second_start(problem, current, extra, refined, iterations: int, progress: bool = False):
+    """Refit a candidate from its typical size when its fit stayed near neutral; keep the lower training loss.
+
+    Coulomb-like effects have a spurious minimum near zero: in the reference situation, friction fitted from its
+    linearised estimate stopped at 0.38 mN (training error 0.194), while from the library's typical size (1 mN)
+    it reached 1.47 mN of the hidden 1.5 (training 0.048) in three iterations.  So a candidate whose fitted
+    parameters are all smaller than their typical sizes (``EffectSpec.scales``) is fitted once more from those
+    sizes (positive), and the better of the two fits is the candidate's.
+    """
+    names = [problem.names[i] for i in extra]
+    if not all(abs(refined.values[n]) < problem.params[i].scale for n, i in zip(names, extra)):
+        return refined
+    x = current.x.copy()
+    for i in extra:
+        x[i] = 1.0  # linear candidate parameters: p = scale * u, so u = 1 is the typical size
+    try:
+        far = fit(problem, current.active + extra, x, max_iterations=iterations, progress=progress)
+    except SimulationError:
+        return refined
+    LOG.info("name: %s refitted from its typical size: training error %.4g (from the linearised estimate %.4g)",
+             names[0].split(".")[1], far.error, refined.error)
+    return far if far.loss < refined.loss else refined
+
+
 def _converge(problem, current, iterations: int, progress: bool = False):
     """Fit on a model whose fit stopped at its iteration limit (one more round of ``iterations``).
 
@@ -380,6 +407,7 @@ def discover(train, holdout=(), *, candidates=None, fit_parameters=("damping.qua
                 except SimulationError:
                     LOG.info("name: %s cannot be fitted (the simulation fails); skipped", cand.effect)
                     continue
+            refined = _second_start(problem, current, extra, refined, refine_iterations, progress)
             held_new = heldout(problem, refined.x) if held is not None else None
             err_new = held_new.error if held_new is not None else refined.error
             LOG.info("name: %s fitted: held-out error %.4g, dBIC %.4g", cand.effect, err_new, refined.bic - current.bic)
