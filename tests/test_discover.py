@@ -496,9 +496,9 @@ def test_effect_outside_the_library_is_not_claimed_and_the_learned_correction_he
 def test_reference_study_one_physical_model_beats_per_case_damping(db):
     """Truth: viscous (Morison) surge drag and pulley friction, no fudge damping; the base model has one quadratic
     surge damping.  Both effects are named, the damping is dropped once the drag stands in its place (backward
-    elimination), the drag coefficient is the truth within 15 %, and per-case quadratic damping fitted to each
-    held-out case itself (an oracle) fits worse than the discovered model fitted on other cases.  (The friction is
-    named but underestimated: the README's discovery section gives the figures.)"""
+    elimination), both are recovered within 15 %, the held-out error is within 1.5x the noise floor, and per-case
+    quadratic damping fitted to each held-out case itself (an oracle) fits worse than the discovered model fitted
+    on other cases."""
     from fpvjax.discover import DiscoveryProblem, discover, per_case_baseline, synthetic_run
 
     hidden = {"drag_surge": {"drag_coefficient": 2.0}, "pulley_friction": {"friction_force": 1.5e-3}}
@@ -514,9 +514,11 @@ def test_reference_study_one_physical_model_beats_per_case_damping(db):
     values = result.final["parameters"]
     cd = values["effect.drag_surge.drag_coefficient"]["value"]
     assert abs(cd - 2.0) <= 0.15 * 2.0, cd
-    assert values["effect.pulley_friction.friction_force"]["value"] > 0
+    friction = values["effect.pulley_friction.friction_force"]["value"]
+    assert abs(friction - 1.5e-3) <= 0.15 * 1.5e-3, friction
+    assert result.final["heldout_error"] <= 1.5 * NOISE_FLOOR, result.final["heldout_error"]
     assert result.final["heldout_error"] < 0.5 * baseline["error"], (result.final["heldout_error"], baseline)
     print(f"reference study: discovered {result.effects}, dropped {result.dropped}, C_d {cd:.4g}, friction "
-          f"{1e3 * values['effect.pulley_friction.friction_force']['value']:.3g} mN; held-out "
+          f"{1e3 * friction:.3g} mN; held-out "
           f"{result.final['heldout_error']:.4g}; per-case damping "
           f"(fitted on each held-out case) {baseline['error']:.4g}: {baseline['per_run']}")
