@@ -154,6 +154,36 @@ def test_discover_cli_bad_input(tmp_path, capsys):
     assert "--report needs held-out runs" in capsys.readouterr().err
 
 
+def test_discover_cli_passes_its_workflow_options(tmp_path, capsys, monkeypatch):
+    """``--no-backward``, ``--refine``, ``--min-gain`` and ``--max-steps`` reach ``discover``; the text output lists a
+    dropped parameter under its step."""
+    import fpvjax.discover as disc
+    from fpvjax.cli._main import main
+
+    seen = {}
+
+    class _Result:
+        def to_dict(self):
+            return {"base": {"heldout_error": 0.3, "signature": "s"}, "final": {"effects": ["drag_surge"],
+                    "heldout_error": 0.1, "residual_white": True},
+                    "steps": [{"effect": "drag_surge", "parameters": {}, "heldout_error_before": 0.3,
+                               "heldout_error_after": 0.1}],
+                    "eliminations": [{"parameter": "damping.quadratic.surge", "after_effect": "drag_surge",
+                                      "heldout_error_before": 0.2, "heldout_error_after": 0.1, "dropped": True}]}
+
+    def fake(train, holdout, **kwargs):
+        seen.update(kwargs)
+        return _Result()
+
+    monkeypatch.setattr(disc, "discover", fake)
+    (tmp_path / "a.nc").write_bytes(b"")
+    assert main(["discover", "--measured", str(tmp_path / "a.nc"), "--no-backward", "--refine", "3", "--min-gain", "0.1",
+                 "--max-steps", "2"]) == 0
+    assert (seen["backward"], seen["n_refine"], seen["min_gain"], seen["max_steps"]) == (False, 3, 0.1, 2)
+    assert "damping.quadratic.surge dropped (held-out 0.2 -> 0.1)" in capsys.readouterr().out
+    assert main(["discover", "--measured", str(tmp_path / "a.nc")]) == 0 and seen["backward"] is True
+
+
 def test_particle_velocity_is_airy_at_the_float_centre(array, db):
     """u = a w cosh k(z+h)/sinh kh cos(w t - k x), w = -a w sinh k(z+h)/sinh kh sin(w t - k x) at z = -d/2."""
     from fpvjax.hydro import wavenumber
