@@ -14,6 +14,7 @@ from ._library import (
 )
 from ._library import synthetic_run as synthetic_run
 from ._problem import DiscoveryProblem as DiscoveryProblem, informative_channels as informative_channels
-from ._workflow import DiscoveryResult as DiscoveryResult, Drop as Drop, Score as Score, Step as Step, discover as discover, per_case_baseline as per_case_baseline
+from ._eliminate import Drop as Drop
+from ._workflow import DiscoveryResult as DiscoveryResult, Score as Score, Step as Step, discover as discover, per_case_baseline as per_case_baseline
 from ._report import write_report as write_report
 from ._learned import LearnedForce as LearnedForce, learned_correction as learned_correction, learned_force as learned_force, stlsq as stlsq

@@ -25,6 +25,7 @@ missing effect leaves correlated residuals, acceptance also asks for a held-out 
 
 from __future__ import annotations
 
+import logging
 import math
 from dataclasses import dataclass, field
 
@@ -38,6 +39,8 @@ from ..calibrate._transforms import TIME_OFFSET_SCALE
 from ..calibrate._uncertainty import covariance
 from ..sim import SimulationError
 from ._forward import residual
+
+LOG = logging.getLogger("fpvjax.discover")
 
 
 class _Subset:
@@ -168,6 +171,44 @@ def finish(problem, x, active, r, jac, iterations: int = 0, runs=None) -> Fit:
     return Fit(x=np.asarray(x), active=list(active), residuals=r, jacobian=jac, block_id=blocks, loss=loss,
                bic=information(r, blocks, len(model_idx)), n_model_params=len(model_idx), values=values, std_errors=errors,
                offsets=offsets, warnings=warnings, iterations=iterations)
+
+
+def second_start(problem, current, extra, refined, iterations: int, progress: bool = False):
+    """Refit a candidate from its typical size when its fit stayed near neutral; keep the lower training loss.
+
+    Coulomb-like effects have a spurious minimum near zero: in the reference situation, friction fitted from its
+    linearised estimate stopped at 0.38 mN (training error 0.194), while from the library's typical size (1 mN)
+    it reached 1.47 mN of the hidden 1.5 (training 0.048) in three iterations.  So a candidate whose fitted
+    parameters are all smaller than their typical sizes (``EffectSpec.scales``) is fitted once more from those
+    sizes (positive), and the better of the two fits is the candidate's.
+    """
+    names = [problem.names[i] for i in extra]
+    if not all(abs(refined.values[n]) < problem.params[i].scale for n, i in zip(names, extra)):
+        return refined
+    x = current.x.copy()
+    for i in extra:
+        x[i] = 1.0  # linear candidate parameters: p = scale * u, so u = 1 is the typical size
+    try:
+        far = fit(problem, current.active + extra, x, max_iterations=iterations, progress=progress)
+    except SimulationError:
+        return refined
+    LOG.info("name: %s refitted from its typical size: training error %.4g (from the linearised estimate %.4g)",
+             names[0].split(".")[1], far.error, refined.error)
+    return far if far.loss < refined.loss else refined
+
+
+def fit_on(problem, current, iterations: int, progress: bool = False):
+    """Fit on a model whose fit stopped at its iteration limit (one more round of ``iterations``).
+
+    Every candidate is judged against the current model: left unconverged, each candidate's full fit would also
+    finish the current model's fit and claim that gain as its own (seen after a drop: every candidate "won"
+    8 % by finishing the drag coefficient's fit).
+    """
+    if current.converged:
+        return current
+    LOG.info("fit: the current model stopped at its iteration limit; fitted on for %d more", iterations)
+    more = fit(problem, current.active, current.x, max_iterations=iterations, progress=progress)
+    return more if more.loss < current.loss else current
 
 
 #: Time offsets searched on a grid of +-OFFSET_SPAN [s] around the current one before any fit: sharp rope

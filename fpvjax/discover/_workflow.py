@@ -47,7 +47,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ._fit import fit, heldout, information
+from ._eliminate import eliminate
+from ._fit import fit, fit_on, heldout, information, second_start
 from ._locate import describe, signature
 from ._problem import DiscoveryProblem
 
@@ -103,24 +104,6 @@ class Step:
                 "heldout_error_before": self.heldout_error_before, "heldout_error_after": self.heldout_error_after,
                 "delta_bic": self.delta_bic, "accepted": self.accepted, "explained": self.explained,
                 "ranking": [s.to_dict() for s in self.ranking]}
-
-
-@dataclass
-class Drop:
-    """A base parameter tested for elimination after an accepted addition (see the module doc, step 5)."""
-
-    parameter: str
-    after_effect: str
-    value_before: float
-    heldout_error_before: float
-    heldout_error_after: float
-    delta_bic: float
-    dropped: bool
-
-    def to_dict(self) -> dict:
-        return {"parameter": self.parameter, "after_effect": self.after_effect, "value_before": self.value_before,
-                "heldout_error_before": self.heldout_error_before, "heldout_error_after": self.heldout_error_after,
-                "delta_bic": self.delta_bic, "dropped": self.dropped}
 
 
 @dataclass
@@ -204,94 +187,6 @@ def screen(problem, current, held, remaining) -> list[Score]:
     return sorted(scores, key=key)
 
 
-def neutral_value(param) -> float | None:
-    """The unconstrained value at which a base parameter is switched off (zero), or None when it has no neutral
-    value (a stiffness or a mass is physics, not a fudge term) and cannot be eliminated."""
-    if not param.name.startswith("damping."):
-        return None
-    if param.bounded:  # a bound at zero on a linear scale is reached at the sigmoid's far end; any other is no zero
-        return -40.0 if param.transform == "linear" and param.lower == 0 else None
-    if param.transform == "log":
-        return math.log(1e-9)  # 1e-9 of its start: zero to every digit that matters, and a vanishing column
-    return -param.initial / param.scale
-
-
-def eliminate(problem, current, held, err, effect: str, *, iterations: int, progress: bool = False):
-    """Backward elimination after adding ``effect`` (module doc, step 5).
-
-    Returns (fit, held-out, error, [Drop, ...]) of the model with the dropped parameters pinned at zero (the inputs
-    when nothing is dropped).
-    """
-    records = []
-    for name in problem.base_fit:
-        i = problem.names.index(name)
-        u0 = neutral_value(problem.params[i])
-        if u0 is None or i not in current.active:
-            continue
-        x = current.x.copy()
-        x[i] = u0
-        active = [j for j in current.active if j != i]
-        value = float(problem.params[i].to_physical(current.x[i]))
-        try:
-            # Judged converged: the drag coefficient (say) the fudge term had held down needs more than one round
-            # to take its place, and a half-finished trial would keep a term the data no longer need.
-            trial = _converge(problem, fit(problem, active, x, max_iterations=iterations, progress=progress), iterations)
-            held_new = heldout(problem, trial.x) if held is not None else None
-        except SimulationError:
-            LOG.info("drop: the model without %s cannot be simulated; kept", name)
-            continue
-        err_new = held_new.error if held_new is not None else trial.error
-        d_bic = trial.bic - current.bic
-        # Without held-out runs the only judge is the information criterion.
-        keep_out = err_new <= err if held is not None else d_bic < 0
-        records.append(Drop(name, effect, value, err, err_new, d_bic, bool(keep_out)))
-        if keep_out:
-            LOG.info("drop: %s (was %.4g) is no longer needed after %s (held-out %.4g -> %.4g, dBIC %.4g)", name, value,
-                     effect, err, err_new, d_bic)
-            current, held, err = trial, held_new, err_new
-        else:
-            LOG.info("drop: %s is still needed after %s (held-out %.4g -> %.4g without it)", name, effect, err, err_new)
-    return current, held, err, records
-
-
-def _second_start(problem, current, extra, refined, iterations: int, progress: bool = False):
-    """Refit a candidate from its typical size when its fit stayed near neutral; keep the lower training loss.
-
-    Coulomb-like effects have a spurious minimum near zero: in the reference situation, friction fitted from its
-    linearised estimate stopped at 0.38 mN (training error 0.194), while from the library's typical size (1 mN)
-    it reached 1.47 mN of the hidden 1.5 (training 0.048) in three iterations.  So a candidate whose fitted
-    parameters are all smaller than their typical sizes (``EffectSpec.scales``) is fitted once more from those
-    sizes (positive), and the better of the two fits is the candidate's.
-    """
-    names = [problem.names[i] for i in extra]
-    if not all(abs(refined.values[n]) < problem.params[i].scale for n, i in zip(names, extra)):
-        return refined
-    x = current.x.copy()
-    for i in extra:
-        x[i] = 1.0  # linear candidate parameters: p = scale * u, so u = 1 is the typical size
-    try:
-        far = fit(problem, current.active + extra, x, max_iterations=iterations, progress=progress)
-    except SimulationError:
-        return refined
-    LOG.info("name: %s refitted from its typical size: training error %.4g (from the linearised estimate %.4g)",
-             names[0].split(".")[1], far.error, refined.error)
-    return far if far.loss < refined.loss else refined
-
-
-def _converge(problem, current, iterations: int, progress: bool = False):
-    """Fit on a model whose fit stopped at its iteration limit (one more round of ``iterations``).
-
-    Every candidate is judged against the current model: left unconverged, each candidate's full fit would also
-    finish the current model's fit and claim that gain as its own (seen after a drop: every candidate "won"
-    8 % by finishing the drag coefficient's fit).
-    """
-    if current.converged:
-        return current
-    LOG.info("fit: the current model stopped at its iteration limit; fitted on for %d more", iterations)
-    more = fit(problem, current.active, current.x, max_iterations=iterations, progress=progress)
-    return more if more.loss < current.loss else current
-
-
 def _explained(before: dict, after: dict) -> str:
     """Which part of the residual an addition removed: the family and band whose energy fell most."""
     best, text = 0.0, "no residual signature changed"
@@ -358,7 +253,7 @@ def discover(train, holdout=(), *, candidates=None, fit_parameters=("damping.qua
     offsets = [problem.offset_index(k) for k in problem.train_runs]
     LOG.info("compare: fitting the base model %s", problem.base_fit)
     current = fit(problem, base_idx + offsets, problem.x0(), max_iterations=base_iterations, progress=progress)
-    current = _converge(problem, current, refine_iterations, progress)
+    current = fit_on(problem, current, refine_iterations, progress)
     held = heldout(problem, current.x) if problem.holdout_runs else None
     err = held.error if held is not None else current.error
     sig0 = _signature_of(problem, current, held)
@@ -374,10 +269,10 @@ def discover(train, holdout=(), *, candidates=None, fit_parameters=("damping.qua
         ranking = screen(problem, current, held, remaining)
         first_ranking = first_ranking or ranking
         best = ranking[0]
-        predicted = best.heldout_error if held is not None else best.training_error
+        score = (lambda c: c.heldout_error) if held is not None else (lambda c: c.training_error)
+        predicted = score(best)
         LOG.info("name: best candidate %s (predicted held-out error %.4g, dBIC %.4g); ranking %s", best.effect, predicted,
-                 best.delta_bic, ", ".join(f"{c.effect} {c.heldout_error if held is not None else c.training_error:.4g}"
-                                           for c in ranking))
+                 best.delta_bic, ", ".join(f"{c.effect} {score(c):.4g}" for c in ranking))
         white = sig["whiteness"]["white"]
         if white and predicted > err * (1.0 - min_gain):
             rejected = Step(best.effect, {n: {"value": v} for n, v in best.parameters.items()}, best.heldout_error, err,
@@ -386,7 +281,6 @@ def discover(train, holdout=(), *, candidates=None, fit_parameters=("damping.qua
             break
         # The linearisation at the neutral value underestimates strongly nonlinear effects, so the leading
         # candidates are all fitted fully and judged by their actual held-out error (module doc, step 4).
-        score = (lambda c: c.heldout_error) if held is not None else (lambda c: c.training_error)
         leaders = [c for i, c in enumerate(ranking) if i < max(1, n_refine) or score(c) <= score(best) * (1 + refine_band)]
         trials = []
         for cand in leaders:
@@ -407,7 +301,7 @@ def discover(train, holdout=(), *, candidates=None, fit_parameters=("damping.qua
                 except SimulationError:
                     LOG.info("name: %s cannot be fitted (the simulation fails); skipped", cand.effect)
                     continue
-            refined = _second_start(problem, current, extra, refined, refine_iterations, progress)
+            refined = second_start(problem, current, extra, refined, refine_iterations, progress)
             held_new = heldout(problem, refined.x) if held is not None else None
             err_new = held_new.error if held_new is not None else refined.error
             LOG.info("name: %s fitted: held-out error %.4g, dBIC %.4g", cand.effect, err_new, refined.bic - current.bic)
@@ -429,15 +323,16 @@ def discover(train, holdout=(), *, candidates=None, fit_parameters=("damping.qua
             steps.append(step)
             LOG.info("add: %s earns its parameters (held-out %.4g -> %.4g); %s", best.effect, err, err_new, step.explained)
             current, held, err, sig = refined, held_new, err_new, sig_new
-            before = current
             if backward:
                 current, held, err, records = eliminate(problem, current, held, err, best.effect,
                                                         iterations=refine_iterations, progress=progress)
                 drops += records
-            current = _converge(problem, current, refine_iterations, progress)
-            if current is not before:
+            polished = fit_on(problem, current, refine_iterations, progress)
+            if polished is not current:  # an accepted drop was fitted on already and has its held-out error
+                current = polished
                 held = heldout(problem, current.x) if held is not None else None
                 err = held.error if held is not None else current.error
+            if current is not refined:
                 sig = _signature_of(problem, current, held)
                 step.heldout_error_after = err
                 step.parameters = _param_table(problem, current, [problem.names[i] for i in extra])
