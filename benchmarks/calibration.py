@@ -11,13 +11,17 @@ The problems
    load-cell steps, response lag 13 ms) of the reference 3x2 with quasi-static lines;
    truth surge damping 3.2 N/(m/s)^2, straight / diagonal rope stiffness 160 / 115 N/m,
    mooring spring 1.1 N/m; fit all four and the run's time offset (5 unknowns) from
-   8, 400, 250, 2.5 (2.2-2.5x off) and offset 0.  fpvjax: Levenberg-Marquardt on
-   forward-mode Jacobians.  Peer: ``scipy.optimize.minimize(method="Nelder-Mead",
-   adaptive=True)`` on the same loss, the same unconstrained vector (log-parameters,
+   8, 400, 250, 2.5 (2.2-2.5x off) and offset 0.  fpvjax: ``calibrate``'s default
+   Levenberg-Marquardt on forward-mode Jacobians (offsets profiled out, step extension,
+   Broyden updates: ``fpvjax/calibrate/_optimise.py``), and for the record the plain method
+   (those three off).  Peers: ``scipy.optimize.minimize(method="Nelder-Mead",
+   adaptive=True)`` (a) on the same loss, the same unconstrained vector (log-parameters,
    offset / 10 ms) and the same start, initial simplex steps 0.5 (a factor 1.65 per
-   parameter, 5 ms), at most ``--nm-maxfev`` evaluations.
-   *Reached* means a loss within :math:`\\Delta\\chi^2 = 1` of the gradient fit's final
-   loss :math:`L^*`, i.e. :math:`L \\le L^*(1 + 1/(n - p))` with :math:`n` residuals: the
+   parameter, 5 ms); (b) on the profiled problem fpvjax's LM solves (the four
+   log-parameters; each evaluation at the run's best offset, found without a solve);
+   at most ``--nm-maxfev`` evaluations each.
+   *Reached* means a loss within :math:`\\Delta\\chi^2 = 1` of the lower of the two LM
+   fits' final losses :math:`L^*`, i.e. :math:`L \\le L^*(1 + 1/(n - p))` with :math:`n` residuals: the
    parameters are then within about one standard error of the optimum.  Simulations
    are forward-equivalents: a forward counts 1, a Jacobian its measured cost (median
    wall time of the Jacobians over the median of the forwards, same run).
@@ -74,28 +78,55 @@ def machine() -> dict:
                           "optax": optax.__version__, "scipy": scipy.__version__, "numpy": np.__version__})
 
 
-def nelder_mead(problem, threshold: float, maxfev: int, log) -> dict:
+def nelder_mead(problem, threshold: float, maxfev: int, log, profiled: bool = False) -> dict:
+    """scipy's adaptive Nelder-Mead from the problem's start; ``profiled``: over the physical parameters
+    alone, each evaluation at its runs' best time offsets (the reduced problem fpvjax's LM solves)."""
     from scipy.optimize import minimize
 
-    x0 = problem.x0
+    p = len(problem.names)
+    x0 = problem.x0[:p] if profiled else problem.x0
     simplex = np.vstack([x0] + [x0 + 0.5 * np.eye(x0.size)[k] for k in range(x0.size)])
     trace, best = [], [math.inf]
     t0 = time.perf_counter()
 
     def f(x):
-        value = problem.loss(x, count=False)
+        if profiled:
+            _, r, _, ok = problem.profiled_forward(np.concatenate([x, problem.x0[p:]]), count=False)
+            value = float(r @ r) if ok else math.inf
+        else:
+            value = problem.loss(x, count=False)
         best[0] = min(best[0], value)
         trace.append(best[0])
         if len(trace) % 50 == 0:
-            log(f"    Nelder-Mead: {len(trace)} evaluations, best loss {best[0]:.8g} (target {threshold:.8g})")
+            log(f"    Nelder-Mead{' (profiled)' if profiled else ''}: {len(trace)} evaluations, best loss {best[0]:.8g} "
+                f"(target {threshold:.8g})")
         return value
 
     res = minimize(f, x0, method="Nelder-Mead", options={"initial_simplex": simplex, "maxfev": maxfev, "adaptive": True,
                                                         "xatol": 1e-6, "fatol": 1e-12})
     reached = next((k + 1 for k, v in enumerate(trace) if v <= threshold), None)
-    return {"evaluations": len(trace), "evaluations_to_reach": reached, "best_loss": float(min(trace)),
-            "final_values": problem.values(res.x), "message": str(res.message), "wall_s": time.perf_counter() - t0,
+    values = problem.values(np.concatenate([res.x, problem.x0[p:]]) if profiled else res.x)
+    return {"unknowns": int(x0.size), "evaluations": len(trace), "evaluations_to_reach": reached, "best_loss": float(min(trace)),
+            "final_values": values, "message": str(res.message), "wall_s": time.perf_counter() - t0,
             "trace_every_10": trace[::10]}
+
+
+def _lm_entry(result, cost, threshold, wall) -> dict:
+    sims = [h["counts"]["forward"] + cost * h["counts"]["jacobian"] for h in result.history]
+    reached = next((s for s, h in zip(sims, result.history) if h["loss"] <= threshold), None)
+    return {"loss_initial": result.loss_initial, "loss_final": result.loss_final, "iterations": result.iterations,
+            "n_jacobian": result.n_jacobian, "n_forward": result.n_forward, "simulations_to_reach": reached,
+            "simulations_total": result.n_simulations, "wall_s_with_compile": wall, "fitted": result.parameters,
+            "std_errors": result.std_errors, "time_offsets": result.time_offsets, "stop_reason": result.stop_reason,
+            "loss_path": [h["loss"] for h in result.history], "simulations_path": sims}
+
+
+def _ratio(nm: dict, reached) -> tuple:
+    if reached is None:
+        return None, None
+    if nm["evaluations_to_reach"] is None:
+        return None, nm["evaluations"] / reached
+    return nm["evaluations_to_reach"] / reached, None
 
 
 def bench_peer(args, log) -> dict:
@@ -106,6 +137,10 @@ def bench_peer(args, log) -> dict:
     t0 = time.perf_counter()
     result = calibrate(run, names, problem=problem)
     wall = time.perf_counter() - t0
+    # The plain method (no accelerations), for the record: what the accelerations buy.
+    t0 = time.perf_counter()
+    plain = calibrate(run, names, problem=problem, profile_offsets=False, extend=False, broyden=False)
+    wall_plain = time.perf_counter() - t0
     for _ in range(args.repeats):  # more timings of both kinds for the cost ratio
         problem.measure_costs(result.problem.x0)
         problem.counters.forward.append(_timed(lambda: problem.forward(problem.x0, count=False)))
@@ -113,34 +148,36 @@ def bench_peer(args, log) -> dict:
     cost = problem.counters.cost("jacobian")
     n_rows = int(np.sum(problem.block_id >= 0))
     p = problem.x0.size
-    threshold = result.loss_final * (1.0 + 1.0 / (n_rows - p))
-    sims = [h["counts"]["forward"] + cost * h["counts"]["jacobian"] for h in result.history]
-    reached = next(s for s, h in zip(sims, result.history) if h["loss"] <= threshold)
-    log(f"  LM: loss {result.loss_initial:.6g} -> {result.loss_final:.8g} in {result.iterations} iterations, "
-        f"{result.n_jacobian} Jacobians + {result.n_forward} forwards; Jacobian = {cost:.2f} forwards; "
-        f"{reached:.1f} forward-equivalents to reach the target; {wall:.1f} s with compilation")
-    log(f"  Nelder-Mead from the same start (at most {args.nm_maxfev} evaluations) ...")
-    nm = nelder_mead(problem, threshold, args.nm_maxfev, log)
-    ratio = (nm["evaluations_to_reach"] or math.inf) / reached
-    lower = nm["evaluations"] / reached if nm["evaluations_to_reach"] is None else None
-    log(f"  Nelder-Mead: {nm['evaluations']} evaluations, best loss {nm['best_loss']:.8g}, "
-        f"reached the target after {nm['evaluations_to_reach']} -> ratio "
-        f"{ratio if math.isfinite(ratio) else f'> {lower:.1f}'}")
-    return {
+    best = min(result.loss_final, plain.loss_final)
+    threshold = best * (1.0 + 1.0 / (n_rows - p))
+    lm, lm_plain = _lm_entry(result, cost, threshold, wall), _lm_entry(plain, cost, threshold, wall_plain)
+    for label, entry in (("LM", lm), ("LM, plain", lm_plain)):
+        log(f"  {label}: loss {entry['loss_initial']:.6g} -> {entry['loss_final']:.8g} in {entry['iterations']} iterations, "
+            f"{entry['n_jacobian']} Jacobians + {entry['n_forward']} forwards; Jacobian = {cost:.2f} forwards; "
+            f"{entry['simulations_to_reach']} forward-equivalents to reach the target; {entry['wall_s_with_compile']:.1f} s "
+            "with compilation")
+    out = {
         "problem": {"case": "WR3", "duration_s": args.duration, "truth": {k: TRUTH[k] for k in names},
                     "start": {k: START[k] for k in names}, "fitted": names + ["time offset"], "n_residuals": n_rows,
                     "noise_frac": 0.05, "time_offset_s": 0.013},
-        "gradient": {"method": "lm", "loss_initial": result.loss_initial, "loss_final": result.loss_final,
-                     "iterations": result.iterations, "n_jacobian": result.n_jacobian, "n_forward": result.n_forward,
-                     "jacobian_cost_forwards": cost, "forward_median_s": statistics.median(problem.counters.forward[1:]),
-                     "jacobian_median_s": statistics.median(problem.counters.jacobian[1:]),
-                     "simulations_to_reach": reached, "simulations_total": sims[-1] if sims else None,
-                     "wall_s_with_compile": wall, "fitted": result.parameters, "std_errors": result.std_errors},
-        "nelder_mead": nm,
+        "jacobian_cost_forwards": cost, "forward_median_s": statistics.median(problem.counters.forward[1:]),
+        "jacobian_median_s": statistics.median(problem.counters.jacobian[1:]),
+        "gradient": {"method": "lm (profile_offsets, extend, broyden: the defaults)", **lm},
+        "gradient_plain": {"method": "lm (profile_offsets=False, extend=False, broyden=False)", **lm_plain},
         "threshold_loss": threshold,
-        "ratio_nelder_mead_over_gradient": ratio if math.isfinite(ratio) else None,
-        "ratio_lower_bound": lower,
     }
+    for key, profiled in (("nelder_mead", False), ("nelder_mead_profiled", True)):
+        log(f"  Nelder-Mead{' on the profiled problem' if profiled else ''} from the same start "
+            f"(at most {args.nm_maxfev} evaluations) ...")
+        nm = nelder_mead(problem, threshold, args.nm_maxfev, log, profiled=profiled)
+        ratio, lower = _ratio(nm, lm["simulations_to_reach"])
+        log(f"  Nelder-Mead: {nm['evaluations']} evaluations, best loss {nm['best_loss']:.8g}, reached the target after "
+            f"{nm['evaluations_to_reach']} -> ratio {f'{ratio:.2f}' if ratio is not None else f'> {lower}'}")
+        out[key] = nm
+        out[f"ratio_{key}_over_gradient"] = ratio
+        out[f"ratio_{key}_lower_bound"] = lower
+    out["ratio_nelder_mead_over_gradient_plain"] = _ratio(out["nelder_mead"], lm_plain["simulations_to_reach"])[0]
+    return out
 
 
 def _timed(fn) -> float:
@@ -194,13 +231,25 @@ def main(argv=None) -> int:
     res["joint_fit"] = bench_joint(args, log)
     res["loadavg_end"] = loadavg()
     peer, joint = res["gradient_vs_nelder_mead"], res["joint_fit"]
-    ratio = peer["ratio_nelder_mead_over_gradient"]
-    ratio_text = f"{ratio:.1f}x" if ratio is not None else f"> {peer['ratio_lower_bound']:.1f}x (Nelder-Mead did not reach it)"
+
+    def ratio_text(key):
+        r, lower = peer[f"ratio_{key}_over_gradient"], peer[f"ratio_{key}_lower_bound"]
+        return f"{r:.1f}x" if r is not None else (f"> {lower:.1f}x (Nelder-Mead did not reach it)" if lower else "n/a")
+
+    def sims(entry):
+        return f"{entry['simulations_to_reach']:.1f}" if entry["simulations_to_reach"] is not None else "not reached"
+
+    target = f">= {TARGETS['nelder_mead_over_gradient_min']:g}x"
     rows = [
-        ("gradient (LM): simulations to reach the optimum", f"{peer['gradient']['simulations_to_reach']:.1f}", ""),
-        ("  Jacobian cost (5 unknowns)", f"{peer['gradient']['jacobian_cost_forwards']:.2f} forwards", ""),
-        ("Nelder-Mead: evaluations to reach it", str(peer["nelder_mead"]["evaluations_to_reach"]), ""),
-        ("Nelder-Mead / gradient", ratio_text, f">= {TARGETS['nelder_mead_over_gradient_min']:g}x"),
+        ("gradient (LM, defaults): simulations to reach the optimum", sims(peer["gradient"]), ""),
+        ("  plain LM (accelerations off)", sims(peer["gradient_plain"]), ""),
+        ("  Jacobian cost (4 tangents; offsets analytic)", f"{peer['jacobian_cost_forwards']:.2f} forwards", ""),
+        ("Nelder-Mead, 5 unknowns (parameters + offset): evaluations to reach it",
+         str(peer["nelder_mead"]["evaluations_to_reach"]), ""),
+        ("Nelder-Mead / gradient", ratio_text("nelder_mead"), target),
+        ("Nelder-Mead on the profiled problem (4 unknowns): evaluations to reach it",
+         str(peer["nelder_mead_profiled"]["evaluations_to_reach"]), ""),
+        ("Nelder-Mead (profiled) / gradient", ratio_text("nelder_mead_profiled"), target),
         (f"joint {joint['cases'][0]}-{joint['cases'][-1]} damping fit, wall (with compile)", f"{joint['with_compile']['wall_s']:.1f} s",
          f"< {TARGETS['joint_fit_wall_s_max']:g} s"),
         ("  warm (compiled)", f"{joint['warm']['wall_s']:.1f} s", ""),

@@ -148,6 +148,13 @@ def test_gradient_of_the_loss_matches_central_differences(noisy_run):
         e[k] = h
         fd = (problem.loss(x + e) - problem.loss(x - e)) / (2 * h)
         assert grad[k] == pytest.approx(fd, rel=1e-3), k
+    # The profiled evaluation (variable projection) puts the offset at the joint loss's minimum along it:
+    # +-0.3 ms either side is worse.
+    xs, rs, _, ok = problem.profiled_forward(x)
+    assert ok and np.array_equal(xs[:4], x[:4]) and abs(xs[4] - x[4]) > 0.05  # it moved the offset (4 ms start)
+    assert float(rs @ rs) == pytest.approx(problem.loss(xs), rel=1e-12)
+    for d in (-0.03, 0.03):
+        assert problem.loss(xs + np.array([0, 0, 0, 0, d])) > float(rs @ rs)
 
 
 def _regression(rng, n, phi):

@@ -17,8 +17,8 @@ from ._uncertainty import covariance
 LOG = logging.getLogger("fpvjax.calibrate")
 
 _OPTIONS = {
-    "lm": {"max_iterations", "ftol", "xtol", "gtol", "max_rejections", "max_step"},
-    "gauss-newton": {"max_iterations", "ftol", "xtol", "gtol", "max_rejections", "max_step"},
+    "lm": {"max_iterations", "ftol", "xtol", "gtol", "max_rejections", "max_step", "profile_offsets", "extend", "broyden"},
+    "gauss-newton": {"max_iterations", "ftol", "xtol", "gtol", "max_rejections", "max_step", "profile_offsets"},
     "adam": {"max_iterations", "learning_rate", "ftol", "gtol", "patience"},
     "lbfgs": {"max_iterations", "memory", "ftol", "xtol", "gtol", "max_backtracks"},
 }
@@ -57,7 +57,9 @@ def calibrate(runs, fit, *, method: str = "lm", progress: bool = False, measure_
         settings: :class:`fpvjax.sim.SolverSettings`.
 
     Optimiser options: ``max_iterations``, ``ftol``, ``xtol``, ``gtol`` (all methods), and
-    ``learning_rate``, ``patience`` (adam), ``memory`` (lbfgs), ``max_rejections``, ``max_step`` (lm, gauss-newton).
+    ``learning_rate``, ``patience`` (adam), ``memory`` (lbfgs), ``max_rejections``, ``max_step``,
+    ``profile_offsets`` (lm, gauss-newton), ``extend``, ``broyden`` (lm): the accelerations, all on by
+    default (see :mod:`fpvjax.calibrate._optimise`).
 
     Returns:
         a :class:`CalibrationResult`.

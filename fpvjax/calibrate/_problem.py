@@ -141,6 +141,7 @@ class CalibrationProblem:
                                               scales=scales)
         self.names = [p.name for p in self.parameters]
         self.fit_time_offset = bool(fit_time_offset) and max_time_offset > 0
+        self.max_time_offset = float(max_time_offset)
         self.labels = [p.label for p in self.preps]
         self.settings = settings or SolverSettings()
         self.grid_rate = float(grid_rate)
@@ -271,12 +272,12 @@ class CalibrationProblem:
         return np.array(d + ([TIME_OFFSET_SCALE] * self.n_runs if self.fit_time_offset else []))
 
     # ------------------------------------------------------------------ evaluations
-    def _each(self, fn, x):
+    def _each(self, fn, x, *args):
         u, taus = self.split(x)
         u = jnp.asarray(u)
         outs = []
         for group, runs in zip(self.groups, self.group_runs):
-            outs.append(jax.block_until_ready(fn(u, jnp.asarray(taus[list(runs)]), group)))
+            outs.append(jax.block_until_ready(fn(u, jnp.asarray(taus[list(runs)]), group, *args)))
         return outs
 
     @staticmethod
@@ -303,18 +304,54 @@ class CalibrationProblem:
 
     def forward(self, x, *, count: bool = True):
         """(residual vector, predictions {run: {channel: (t, x)}}, ok) at ``x`` (ok False: a failed or non-finite solve)."""
+        return self._forward(x, count, None)[1:]
+
+    def jacobian(self, x, *, count: bool = True):
+        """(residuals, Jacobian (n, len(x)), predictions, ok) at ``x``."""
+        return self._jacobian(x, count, None)[1:]
+
+    @property
+    def can_profile(self) -> bool:
+        """Whether the time offsets can be profiled out (fitted, and a time loss uses them)."""
+        return self.fit_time_offset and any(kind == "time" for kind, _ in self.losses)
+
+    def _profile(self):
+        return (self.max_time_offset, int(min(401, math.ceil(2.0 * self.max_time_offset / 1e-3) + 1)))
+
+    def profiled_forward(self, x, *, count: bool = True):
+        """(x with each run's best offset, residuals, predictions, ok) at the parameters of ``x``.
+
+        Variable projection: the offsets in ``x`` are ignored; each run's offset is the one
+        that minimises its time misfit for this simulation (a grid over
+        +-``max_time_offset`` in 1 ms steps (at most 401 points), then Gauss-Newton on the
+        interpolation; no extra solve).
+        """
+        return self._forward(x, count, self._profile())
+
+    def profiled_jacobian(self, x, *, count: bool = True):
+        """(x with the best offsets, residuals, full Jacobian (n, len(x)) there, predictions, ok)."""
+        return self._jacobian(x, count, self._profile())
+
+    def _with_offsets(self, x, outs, index):
+        x = np.array(x, dtype=float)
+        if self.fit_time_offset:
+            p = len(self.parameters)
+            for o, runs in zip(outs, self.group_runs):
+                x[p + np.asarray(runs)] = np.asarray(o[index]) / TIME_OFFSET_SCALE
+        return x
+
+    def _forward(self, x, count, profile):
         t0 = time.perf_counter()
-        outs = self._each(group_forward, x)
+        outs = self._each(group_forward, x, profile)
         if count:
             self.counters.forward.append(time.perf_counter() - t0)
         r = np.concatenate([np.asarray(o[0]) for o in outs])
         ok = all(self._ok(o[2], o[0]) for o in outs)
-        return r, self._predictions(outs, 1), ok
+        return self._with_offsets(x, outs, 3), r, self._predictions(outs, 1), ok
 
-    def jacobian(self, x, *, count: bool = True):
-        """(residuals, Jacobian (n, len(x)), predictions, ok) at ``x``."""
+    def _jacobian(self, x, count, profile):
         t0 = time.perf_counter()
-        outs = self._each(group_jacobian, x)
+        outs = self._each(group_jacobian, x, profile)
         if count:
             self.counters.jacobian.append(time.perf_counter() - t0)
         r = np.concatenate([np.asarray(o[0]) for o in outs])
@@ -328,7 +365,7 @@ class CalibrationProblem:
                 jt[row: row + n, list(runs)] = np.asarray(o[2]) * TIME_OFFSET_SCALE
                 row += n
             ju = np.concatenate([ju, jt], axis=1)
-        return r, ju, self._predictions(outs, 3), ok
+        return self._with_offsets(x, outs, 5), r, ju, self._predictions(outs, 3), ok
 
     def value_and_gradient(self, x, *, count: bool = True):
         """(loss = sum of squared residuals, gradient d loss/dx, ok) by reverse mode."""

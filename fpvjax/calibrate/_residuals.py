@@ -175,27 +175,68 @@ def residual_group(sim, taus, group: Group):
     return jnp.concatenate(parts), pred
 
 
+def _time_rows(sim, taus, group: Group) -> list:
+    """The time-loss residuals per (loss, stream), each (R, C_s, n): run k's rows depend on tau_k alone."""
+    pred = predictions(sim, taus, group)
+    return [jnp.sqrt(weight) * group.a[s] * (pred[s] - group.y[s])
+            for kind, weight in group.losses if kind == "time" for s in range(len(group.streams))]
+
+
+def _per_run(rows) -> jnp.ndarray:
+    return sum(jnp.sum(x.reshape(x.shape[0], -1), axis=1) for x in rows)
+
+
+def best_offsets(sim, group: Group, limit: float, n_grid: int, steps: int = 3):
+    r"""Each run's time offset minimising its time misfit over :math:`[-\text{limit}, \text{limit}]`, (R,).
+
+    A grid search (``n_grid`` points) finds the basin - the misfit is multimodal in the
+    offset (the rope tensions ring at ~15 Hz) - and ``steps`` Gauss-Newton steps on the
+    interpolation alone polish it; no simulation is repeated.
+    """
+    sim = jax.lax.stop_gradient(sim)
+    R = sim.shape[0]
+    grid = jnp.linspace(-limit, limit, n_grid)
+    misfit = jax.vmap(lambda d: _per_run([x**2 for x in _time_rows(sim, jnp.full((R,), d), group)]))(grid)
+    taus = grid[jnp.argmin(misfit, axis=0)]
+    h = 2.0 * limit / max(n_grid - 1, 1)
+    for _ in range(steps):
+        rows, drows = jax.jvp(lambda tt: _time_rows(sim, tt, group), (taus,), (jnp.ones_like(taus),))
+        g = _per_run([a * b for a, b in zip(rows, drows)])
+        curv = _per_run([b * b for b in drows])
+        taus = jnp.clip(taus - jnp.clip(g / jnp.maximum(curv, 1e-300), -h, h), -limit, limit)
+    return taus
+
+
 @eqx.filter_jit
-def group_forward(u, taus, group: Group):
-    """(residuals, predictions, result codes) of a group."""
+def group_forward(u, taus, group: Group, profile=None):
+    """(residuals, predictions, result codes, offsets) of a group.
+
+    ``profile``: None (the offsets ``taus`` as given) or ``(limit, n_grid)``: each run's offset is
+    replaced by its best value for this simulation (:func:`best_offsets`, variable projection).
+    """
     sim, result = simulate_group(u, group)
+    if profile is not None:
+        taus = best_offsets(sim, group, *profile)
     r, pred = residual_group(sim, taus, group)
-    return r, pred, result
+    return r, pred, result, taus
 
 
 @eqx.filter_jit
-def group_jacobian(u, taus, group: Group):
-    """(residuals, d r/d u, d r/d taus, predictions, result codes).
+def group_jacobian(u, taus, group: Group, profile=None):
+    """(residuals, d r/d u, d r/d taus, predictions, result codes, offsets); ``profile`` as in :func:`group_forward`.
 
     The simulation is differentiated in forward mode (one tangent per fitted parameter,
     ``jax.jacfwd``); the offsets enter only the interpolation, so their columns cost no
-    extra solve.
+    extra solve.  With ``profile`` the Jacobian is the full one at the best offsets (the
+    optimiser projects the offset columns out).
     """
     def sim(x):
         s, result = simulate_group(x, group, adjoint="forward")
         return s, (s, result)
 
     dsim, (s, result) = jax.jacfwd(sim, has_aux=True)(u)
+    if profile is not None:
+        taus = best_offsets(s, group, *profile)
     r, pred = residual_group(s, taus, group)
 
     def column(d):
@@ -203,7 +244,7 @@ def group_jacobian(u, taus, group: Group):
 
     ju = jax.vmap(column, in_axes=-1, out_axes=-1)(dsim)
     jt = jax.jacfwd(lambda tt: residual_group(s, tt, group)[0])(taus)
-    return r, ju, jt, pred, result
+    return r, ju, jt, pred, result, taus
 
 
 @eqx.filter_jit

@@ -1,0 +1,135 @@
+"""The Levenberg-Marquardt accelerations (offset profiling, step extension, Broyden updates) on analytic problems.
+
+No simulation: a separable sinusoid fit (amplitude, frequency and a time offset) and
+Rosenbrock's valley as residual vectors, so the optimiser's logic is checked exactly
+and quickly; ``tests/test_calibrate.py`` runs the same optimiser on simulated runs.
+"""
+
+import numpy as np
+import pytest
+
+from fpvjax.calibrate._optimise import _projected, levenberg_marquardt
+
+T = np.linspace(0.0, 6.0, 721)
+
+
+class Sinusoid:
+    """r(u, tau) = A sin(w (t - tau)) - y with u = (log A, log w); one 'run', its offset profiled on a grid + Newton."""
+
+    n_runs = 1
+
+    def __init__(self, amplitude=1.3, omega=5.2, tau=0.013, noise=0.05, seed=0):
+        rng = np.random.default_rng(seed)
+        self.y = amplitude * np.sin(omega * (T - tau)) + noise * rng.standard_normal(T.size)
+        self.calls = {"forward": 0, "jacobian": 0}
+
+    def residual(self, x):
+        a, w, tau = np.exp(x[0]), np.exp(x[1]), x[2]
+        return a * np.sin(w * (T - tau)) - self.y
+
+    def full_jacobian(self, x):
+        a, w, tau = np.exp(x[0]), np.exp(x[1]), x[2]
+        s, c = np.sin(w * (T - tau)), np.cos(w * (T - tau))
+        return np.stack([a * s, a * c * w * (T - tau), -a * c * w], axis=1)
+
+    def best_tau(self, x):
+        grid = np.linspace(-0.1, 0.1, 201)
+        losses = [np.sum(self.residual(np.array([x[0], x[1], g])) ** 2) for g in grid]
+        z = np.array([x[0], x[1], grid[int(np.argmin(losses))]])
+        for _ in range(6):
+            r, j = self.residual(z), self.full_jacobian(z)[:, 2]
+            z[2] -= (j @ r) / (j @ j)
+        return z
+
+    # the problem interface of fpvjax.calibrate._optimise
+    def values(self, x):
+        return {"amplitude": float(np.exp(x[0])), "omega": float(np.exp(x[1]))}
+
+    def forward(self, x):
+        self.calls["forward"] += 1
+        return self.residual(x), {}, True
+
+    def jacobian(self, x):
+        self.calls["jacobian"] += 1
+        return self.residual(x), self.full_jacobian(x), {}, True
+
+    def profiled_forward(self, x):
+        z = self.best_tau(x)
+        return (z, *self.forward(z))
+
+    def profiled_jacobian(self, x):
+        z = self.best_tau(x)
+        return (z, *self.jacobian(z))
+
+
+def test_projected_jacobian_is_the_jacobian_of_the_profiled_residual():
+    # Kaufman's projection drops a term proportional to the residual: exact where the model fits, so the
+    # check is noise-free, 1 % off the truth (residuals 3 % of the signal).
+    problem = Sinusoid(noise=0.0)
+    u = np.array([np.log(1.3 * 1.01), np.log(5.2 * 1.01)])
+    z = problem.best_tau(np.append(u, 0.0))
+    j = problem.full_jacobian(z)
+    jp = _projected(j, 2)
+    h = 1e-6
+    for k in range(2):
+        e = np.zeros(3)
+        e[k] = h
+        fd = (problem.residual(problem.best_tau(z + e)) - problem.residual(problem.best_tau(z - e))) / (2 * h)
+        scale = np.max(np.abs(fd))
+        assert np.max(np.abs(jp[:, k] - fd)) < 0.02 * scale, k
+        if k == 1:  # the frequency column: the offset's re-fit matters, the unprojected column is far off
+            assert np.max(np.abs(j[:, k] - fd)) > 0.5 * scale
+    assert _projected(j, 3) is j  # without profiled entries the Jacobian is returned unchanged
+
+
+@pytest.mark.parametrize("start", [(2.5, 5.0, 0.0), (2.5, 4.8, 0.0), (2.5, 5.0, 0.08), (0.5, 5.4, -0.05)])
+def test_profiled_fit_reaches_the_joint_optimum_at_less_cost(start):
+    start = np.array([np.log(start[0]), np.log(start[1]), start[2]])  # frequency up to 8 % off, offset up to 80 ms
+    joint = Sinusoid()
+    plain = levenberg_marquardt(joint, start, max_iterations=60)
+    fast = Sinusoid()
+    accelerated = levenberg_marquardt(fast, start, max_iterations=60, profile=True, extend=True, broyden=True)
+    assert plain.converged and accelerated.converged
+    # the same optimum (ftol 1e-6): loss, amplitude, frequency and offset
+    assert accelerated.loss == pytest.approx(plain.loss, rel=1e-6)
+    assert np.allclose(accelerated.x, plain.x, atol=1e-4)
+    assert np.exp(accelerated.x[1]) == pytest.approx(5.2, rel=1e-3) and accelerated.x[2] == pytest.approx(0.013, abs=1.5e-3)
+
+    def cost(calls):  # a Jacobian of two tangents at its forward-mode price, 3 forwards
+        return calls["forward"] + 3 * calls["jacobian"]
+
+    # measured: 13-16 against 15-21 (the gain on the simulated problem, benchmarks/calibration.py, is larger)
+    assert cost(fast.calls) < cost(joint.calls), (fast.calls, joint.calls)
+    assert fast.calls["jacobian"] < joint.calls["jacobian"]
+    # the optimum carries the exact Jacobian (standard errors), not a Broyden update
+    assert np.allclose(accelerated.jacobian, fast.full_jacobian(accelerated.x))
+
+
+class Rosenbrock:
+    """r = (10 (x2 - x1^2), 1 - x1): a curved valley; counts the evaluations."""
+
+    n_runs = 0
+
+    def __init__(self):
+        self.calls = {"forward": 0, "jacobian": 0}
+
+    def values(self, x):
+        return {"x1": float(x[0]), "x2": float(x[1])}
+
+    def forward(self, x):
+        self.calls["forward"] += 1
+        return np.array([10 * (x[1] - x[0] ** 2), 1 - x[0]]), {}, True
+
+    def jacobian(self, x):
+        self.calls["jacobian"] += 1
+        return self.forward(x)[0], np.array([[-20 * x[0], 10.0], [-1.0, 0.0]]), {}, True
+
+
+def test_broyden_updates_and_extension_keep_levenberg_marquardt_convergent_in_a_curved_valley():
+    out = levenberg_marquardt(Rosenbrock(), np.array([-1.2, 1.0]), max_iterations=200, ftol=1e-15, xtol=1e-12,
+                              extend=True, broyden=True, max_step=10.0)
+    assert out.converged and np.allclose(out.x, [1.0, 1.0], atol=1e-6) and out.loss < 1e-12
+    plain = levenberg_marquardt(Rosenbrock(), np.array([-1.2, 1.0]), max_iterations=200, ftol=1e-15, xtol=1e-12,
+                                max_step=10.0)
+    assert np.allclose(plain.x, [1.0, 1.0], atol=1e-6)
+    assert out.counts["forward"] > 0  # forward-only (chord) trials were taken
