@@ -172,6 +172,7 @@ def levenberg_marquardt(problem, x0, *, max_iterations=30, ftol=1e-6, xtol=1e-4,
             # Chord trial (broyden): the last step's linear model was accurate, so this trial costs a
             # forward and the Jacobian follows by a rank-1 update; a poor or failed trial refreshes it.
             chord = broyden and not gauss_newton and abs(last_rho - 1.0) < 0.25
+            with_jacobian = not chord
             for attempt in range(max_rejections):
                 if gauss_newton:
                     step = np.linalg.lstsq(jp, -r, rcond=None)[0] * (0.5 ** attempt)
@@ -203,9 +204,10 @@ def levenberg_marquardt(problem, x0, *, max_iterations=30, ftol=1e-6, xtol=1e-4,
                     step = factor * step
                     xn = x.copy()
                     xn[:p] += step
-                # The first trial also returns the Jacobian (an accepted step needs no second solve);
-                # after a rejection (and on a chord trial), trials are forward-only.
-                xn, rn, jn, pn, okn = evaluate(xn, attempt == 0 and not chord)
+                # The first trial also returns the Jacobian (an accepted step needs no second solve), and so
+                # does the retry after a refreshed Jacobian; a chord trial and retries after a rejection
+                # at larger damping are forward-only.
+                xn, rn, jn, pn, okn = evaluate(xn, with_jacobian)
                 ln = float(rn @ rn) if okn else math.inf
                 rho = (loss - ln) / predicted
                 LOG.debug("trial %d.%d%s: loss %.8g, rho %.3g, lambda %.3g, step %s", it, attempt, " (chord)" if chord else "",
@@ -224,14 +226,14 @@ def levenberg_marquardt(problem, x0, *, max_iterations=30, ftol=1e-6, xtol=1e-4,
                         nu = 2.0
                     last_rho = rho
                     break
-                if not fresh or chord:  # an updated Jacobian misled: refresh it at x, retry with the same damping
-                    if not fresh:
-                        x, r, jac, pred, _ = evaluate(x, True)
-                        jp, fresh = _projected(jac, p), True
-                    chord, last_rho = False, 0.0
+                chord, last_rho = False, 0.0
+                if not fresh:  # an updated Jacobian misled: refresh it at x, retry with the same damping
+                    x, r, jac, pred, _ = evaluate(x, True)
+                    jp, fresh, with_jacobian = _projected(jac, p), True, True
                     g, h = jp.T @ r, jp.T @ jp
                     diag = np.maximum(np.diag(h), 1e-12 * max(np.max(np.diag(h)), 1e-300))
                     continue
+                with_jacobian = False
                 if not gauss_newton:
                     lam *= nu
                     nu *= 2.0
