@@ -16,7 +16,9 @@ recorded around each timing, since the machine may be shared):
      its imaginary-axis stability bound (h omega_max = 1.5 of sqrt 3), and implicit
      Kvaerno5 + PID (timed over a short stretch only, then scaled: it is far slower);
      each against the Tsit5 run for accuracy;
-   - quasi-static lines with their elastic-catenary sag (Tsit5 + PID).
+   - quasi-static lines with their elastic-catenary sag, Tsit5 + PID and Dopri8 + PID (the
+     ropes' float-yaw modes near 376 rad/s bound Tsit5's step by stability, not accuracy;
+     the largest |eigenvalue| of the model at rest is recorded).
    Targets: >= 10x real time (lumped), >= 100x (quasi-static).
 2. the difference between lumped and quasi-static lines in WR3 and WR10 (H 0.255 m,
    T 1.55 s): mean and first-harmonic amplitude of the fairlead tension of lines 1 and 3
@@ -179,7 +181,29 @@ def forward_section(array, db, duration, repeats, log, quick):
     (ys, result, steps), tm = timed(run_array(model_qs, load, q0s, duration, SolverSettings()), repeats, log, "quasi-static catenary tsit5")
     res["quasi_static_tsit5_pid"] = {**tm, "steps": int(steps), "ok": bool(result == diffrax.RESULTS.successful),
                                      **rates(tm, duration, steps)}
+    # Tsit5's stability region leaves the imaginary axis at |h w| = 0.48 and grows slowly beyond (|R(1.05i)| =
+    # 1.0002): the ropes' lightly damped float-yaw modes (~376 rad/s) hold it at h ~ 2.8 ms whatever the
+    # tolerance, with a fifth of the steps rejected.  Dopri8 is stable on the imaginary axis to |h w| ~ 3.8.
+    (ys8, result8, steps8), tm8 = timed(run_array(model_qs, load, q0s, duration, SolverSettings(solver="dopri8")), repeats, log,
+                                        "quasi-static catenary dopri8")
+    res["quasi_static_dopri8_pid"] = {**tm8, "steps": int(steps8), "ok": bool(result8 == diffrax.RESULTS.successful),
+                                      **rates(tm8, duration, steps8)}
+    a, b = summarise(model_qs, ys, duration, q0s), summarise(model_qs, ys8, duration, q0s)
+    res["quasi_static_dopri8_pid"]["vs_tsit5"] = {"surge1_max_abs_diff_m": float(np.max(np.abs(a["surge1"] - b["surge1"]))),
+                                                  "line1_max_abs_diff_N": float(np.max(np.abs(a["line1"] - b["line1"])))}
+    res["rope_mode_max_rad_s"] = fastest_mode(model_qs, q0s)
     return res
+
+
+def fastest_mode(model, q0) -> float:
+    """Largest |eigenvalue| of the linearised model at rest [rad/s] (the explicit step's stability bound)."""
+    from jax.flatten_util import ravel_pytree
+
+    from fpvjax.sim._simulate import _vector_field
+
+    flat, unravel = ravel_pytree(model.initial_state(q0))
+    jac = jax.jacfwd(lambda y: _vector_field(0.0, y, (model, None, model.inverse_mass_matrix(), unravel)))(flat)
+    return float(np.max(np.abs(np.linalg.eigvals(np.asarray(jac)))))
 
 
 def comparison_section(array, db, duration, log):
@@ -281,7 +305,7 @@ def print_table(res):
     f, c, s = res["forward"], res["comparison"], res["single_line"]
     rows = []
     for k in ("lumped_tsit5_pid", "lumped_dopri8_pid", "lumped_bosh3_constant", "lumped_bosh3_constant_10_segments",
-              "lumped_bosh3_constant_5_segments", "lumped_kvaerno5_pid", "quasi_static_tsit5_pid"):
+              "lumped_bosh3_constant_5_segments", "lumped_kvaerno5_pid", "quasi_static_tsit5_pid", "quasi_static_dopri8_pid"):
         e = f[k]
         extra = f", vs tsit5: surge {e['vs_tsit5']['surge1_max_abs_diff_m']:.1e} m, T1 {e['vs_tsit5']['line1_max_abs_diff_N']:.1e} N" if "vs_tsit5" in e else ""
         if "vs_19_segments" in e:
@@ -335,7 +359,8 @@ def main(argv=None):
     f = res["forward"]
     lumped19 = ("lumped_tsit5_pid", "lumped_dopri8_pid", "lumped_bosh3_constant")
     res["targets_met"] = {"lumped_19_segments_cpu": max(f[k]["realtime_factor_cpu"] for k in lumped19) >= TARGETS["lumped_realtime_min"],
-                          "quasi_static_cpu": f["quasi_static_tsit5_pid"]["realtime_factor_cpu"] >= TARGETS["quasi_static_realtime_min"],
+                          "quasi_static_cpu": max(f[k]["realtime_factor_cpu"] for k in ("quasi_static_tsit5_pid", "quasi_static_dopri8_pid"))
+                          >= TARGETS["quasi_static_realtime_min"],
                           "batch_ahead_of_moordyn": res["single_line"]["batch"]["speedup_vs_moordyn"] > 1.0}
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(res, indent=1, default=float))
