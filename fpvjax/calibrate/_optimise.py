@@ -31,9 +31,10 @@ r"""Optimisers of a :class:`~._problem.CalibrationProblem`, run on the host arou
     farthest that keeps improving is taken; one forward each.
   - ``broyden``: after a step whose linear model was accurate (:math:`|\rho - 1| < 0.25`)
     the next trial is a forward only and the Jacobian follows by Broyden's rank-1 secant
-    update (Broyden 1965; cf. Madsen, Nielsen & Tingleff 2004, sec. 3.4); a trial that fails
-    or is judged on an updated Jacobian (a rejection, a stopping test) refreshes the exact
-    Jacobian first, and the optimum always gets an exact one (for the standard errors).
+    update (Broyden 1965; cf. Madsen, Nielsen & Tingleff 2004, sec. 3.4); a rejected trial, or
+    a linearised model that promises nothing more, on an updated Jacobian refreshes the exact
+    one first (the decrease and step-size stopping tests use actual losses and stand), and
+    the optimum always gets an exact Jacobian (for the standard errors).
 * ``"gauss-newton"`` - the same with :math:`\lambda = 0` and step halving (with ``profile_offsets``).
 * ``"adam"``, ``"lbfgs"`` - optax's Adam, and optax's L-BFGS direction
   (``scale_by_lbfgs``) with a backtracking Armijo line search on the host, on
