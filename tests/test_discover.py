@@ -404,12 +404,14 @@ def test_only_damping_leaves_have_a_neutral_value_to_drop():
 def test_backward_elimination_drops_the_fudge_damping_a_physical_drag_replaces(db):
     """Truth: viscous surge drag (C_d 2.0) and no quadratic damping.  The base fit's quadratic damping stands in for
     the drag; once the drag is added the damping is tested, found unneeded (the held-out error falls without it)
-    and dropped, and the drag coefficient fitted without it is the truth within 15 %."""
+    and dropped, and the drag coefficient fitted without it is the truth within 15 %.  The drag is the only
+    candidate (the choice among candidates is proved by the other tests; one candidate keeps this one near a
+    minute: 133 s with two)."""
     from fpvjax.discover import discover
 
     hidden = {"drag_surge": {"drag_coefficient": 2.0}}
     tr, ho = scenario(hidden, db, seed=6, params={"damping.quadratic.surge": 0.0})
-    result = discover(tr, ho, candidates=("drag_surge", "pulley_friction"), db=db, max_steps=1)
+    result = discover(tr, ho, candidates=("drag_surge",), db=db, max_steps=1)
     assert result.effects == ["drag_surge"], [(s.effect, s.heldout_error) for s in result.ranking]
     assert result.dropped == ["damping.quadratic.surge"], [e.to_dict() for e in result.eliminations]
     drop = result.eliminations[0]
