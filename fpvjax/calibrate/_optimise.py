@@ -186,8 +186,6 @@ def levenberg_marquardt(problem, x0, *, max_iterations=30, ftol=1e-6, xtol=1e-4,
                 if predicted <= ftol * loss or np.max(np.abs(step)) <= 1e-3 * xtol:
                     exhausted = True  # the linearised model promises nothing more
                     break
-                xn = x.copy()
-                xn[:p] += step
                 factor, best = 1.0, loss - predicted
                 while (attempt == 0 and extend and not gauss_newton and last_rho > 1.5 and factor < max_extend
                        and np.max(np.abs(2.0 * factor * step)) <= max_step):
@@ -201,10 +199,9 @@ def levenberg_marquardt(problem, x0, *, max_iterations=30, ftol=1e-6, xtol=1e-4,
                     if not ll < best:
                         break
                     factor, best = 2.0 * factor, ll
-                if factor > 1.0:
-                    step = factor * step
-                    xn = x.copy()
-                    xn[:p] += step
+                step = factor * step
+                xn = x.copy()
+                xn[:p] += step
                 # The first trial also returns the Jacobian (an accepted step needs no second solve), and so
                 # does the retry after a refreshed Jacobian; a chord trial and retries after a rejection
                 # at larger damping are forward-only.

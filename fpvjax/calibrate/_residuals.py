@@ -148,6 +148,11 @@ def predictions(sim, taus, group: Group) -> tuple:
     return tuple(out)
 
 
+def _time_part(pred, s: int, weight, group: Group):
+    """Time-loss residual of stream ``s``, (R, C_s, n)."""
+    return jnp.sqrt(weight) * (group.a[s] * (pred[s] - group.y[s]))
+
+
 def residual_group(sim, taus, group: Group):
     """(flat residual vector, predictions per stream) of a group: per loss, per stream, (R, C_s, n) flattened."""
     pred = predictions(sim, taus, group)
@@ -156,7 +161,7 @@ def residual_group(sim, taus, group: Group):
         root = jnp.sqrt(weight)
         for s in range(len(group.streams)):
             if kind == "time":
-                parts.append(root * (group.a[s] * (pred[s] - group.y[s])).ravel())
+                parts.append(_time_part(pred, s, weight, group).ravel())
             elif kind == "spectral":
                 n_win, nperseg, n_bins, rate = group.spec_cfg[s]
 
@@ -178,8 +183,8 @@ def residual_group(sim, taus, group: Group):
 def _time_rows(sim, taus, group: Group) -> list:
     """The time-loss residuals per (loss, stream), each (R, C_s, n): run k's rows depend on tau_k alone."""
     pred = predictions(sim, taus, group)
-    return [jnp.sqrt(weight) * group.a[s] * (pred[s] - group.y[s])
-            for kind, weight in group.losses if kind == "time" for s in range(len(group.streams))]
+    return [_time_part(pred, s, weight, group) for kind, weight in group.losses if kind == "time"
+            for s in range(len(group.streams))]
 
 
 def _per_run(rows) -> jnp.ndarray:
