@@ -56,6 +56,12 @@ compile time is reported apart from the runs; each run ends with
    damping vs mass parameter in reverse mode; a vmap over 8 wave heights; the Hankel
    singular values of the radiation model; steps and error at looser tolerances.
 
+Ratios (gradient / forward, peer / fpvjax) are the median over back-to-back pairs of
+runs (``paired_ratio``; the peer paired with one fpvjax forward after each of its
+runs): this CPU is shared and its speed drifts over minutes, so the ratio of two
+medians taken in separate blocks moves by 30 % or more between runs; the block-median
+ratios are kept beside them in the JSON.
+
 Quick runs (10 s) carry a fixed cost of a few ms per solve and are noisier: use them
 as a smoke test, not for figures.
 
@@ -131,14 +137,17 @@ def block(x):
     return jax.tree_util.tree_map(lambda a: a.block_until_ready() if hasattr(a, "block_until_ready") else a, x)
 
 
-def timed_jit(fn, args, repeats: int, log, label: str):
-    """Lower + compile ``jax.jit(fn)`` ahead of time, then time ``repeats`` runs.  Returns (output, timing dict)."""
+def timed_jit(fn, args, repeats: int, log, label: str, keep: dict | None = None):
+    """Lower + compile ``jax.jit(fn)`` ahead of time, then time ``repeats`` runs.  Returns (output, timing dict);
+    the compiled function is put in ``keep[label]`` when ``keep`` is given (for :func:`paired_ratio`)."""
     jitted = jax.jit(fn)
     t0 = time.perf_counter()
     lowered = jitted.lower(*args)
     t1 = time.perf_counter()
     compiled = lowered.compile()
     t2 = time.perf_counter()
+    if keep is not None:
+        keep[label] = compiled
     out = block(compiled(*args))  # warm-up run (not counted)
     t3 = time.perf_counter()
     runs, loads = [], []
@@ -291,7 +300,8 @@ def main(argv=None) -> int:
         ys, result, steps = solve(m, ld, m.initial_state(), ts_sim, float(duration), settings_rec, max_steps)
         return ys[0].q, result, steps
 
-    (q_fpv, result, n_steps), t_fwd = timed_jit(forward, (model, load), repeats, log, "forward")
+    compiled: dict = {}
+    (q_fpv, result, n_steps), t_fwd = timed_jit(forward, (model, load), repeats, log, "forward", compiled)
     if result != diffrax.RESULTS.successful:
         raise SystemExit(f"the fpvjax solve failed: {result}; linear stability {stability}. With --stabilise off an "
                          "unstable model grows until the quadratic damping makes it stiff and max_steps is reached.")
@@ -315,12 +325,18 @@ def main(argv=None) -> int:
 
     dl0, dq0 = model.damping_linear, model.damping_quadratic
     log("   forward loss (same loss as the gradients, motion grid only)")
-    loss_val, t_loss = timed_jit(loss_damping, (dl0, dq0, model, load), repeats, log, "loss")
+    loss_val, t_loss = timed_jit(loss_damping, (dl0, dq0, model, load), repeats, log, "loss", compiled)
     res["loss_forward"] = {**t_loss, "value": float(loss_val)}
 
     # ---- 2. reverse ----------------------------------------------------------------------------
     log("2. reverse mode: grad w.r.t. damping_linear + damping_quadratic (72 numbers), adjoint='recursive'")
-    (g_lin, g_quad), t_rev = timed_jit(jax.grad(loss_damping, argnums=(0, 1)), (dl0, dq0, model, load), repeats, log, "grad")
+    (g_lin, g_quad), t_rev = timed_jit(jax.grad(loss_damping, argnums=(0, 1)), (dl0, dq0, model, load), repeats, log, "grad",
+                                       compiled)
+    largs = (dl0, dq0, model, load)
+    t_rev["paired"] = paired_ratio(compiled["grad"], compiled["loss"], largs, largs, 2 * repeats)
+    log(f"  grad / loss forward, {2 * repeats} back-to-back pairs: median x{t_rev['paired']['median_ratio']:.2f} "
+        f"(range {t_rev['paired']['min_ratio']:.2f}-{t_rev['paired']['max_ratio']:.2f}, ratio of minima "
+        f"{t_rev['paired']['ratio_of_mins']:.2f})")
     g_lin, g_quad = np.asarray(g_lin), np.asarray(g_quad)
     t_rev["n_params"] = int(g_lin.size + g_quad.size)
     t_rev["over_loss_forward"] = t_rev["median_s"] / t_loss["median_s"]
@@ -374,12 +390,16 @@ def main(argv=None) -> int:
     peers = {}
     for name, fused in (("direct", False), ("fused", True)):
         peer = _scipy_peer.from_model(model, load, fused=fused)
-        walls, loads, info = [], [], None
+        walls, loads, info, ours = [], [], None, []
         for _ in range(repeats):
             la = loadavg()
             q_peer, info = peer.simulate(t_motion, duration, rtol=settings_rec.rtol, atol=settings_rec.atol)
             walls.append(info["wall_s"])
             loads.append([la, loadavg()])
+            s = time.perf_counter()  # fpvjax's forward right after: a back-to-back pair
+            block(compiled["forward"](model, load))
+            ours.append(time.perf_counter() - s)
+        pair_ratios = [w / o for w, o in zip(walls, ours)]
         # per-call cost of its right-hand side
         y_probe = np.random.default_rng(0).normal(size=peer.size) * 1e-3
         nprobe = 20000
@@ -398,11 +418,14 @@ def main(argv=None) -> int:
             "runs_s": walls, "median_s": med, "min_s": min(walls), "loadavg_before_after": loads,
             "nfev": info["nfev"], "n_steps_est": info["n_steps_est"], "rhs_call_us": rhs_us,
             "realtime_factor": duration / med,
-            "fpvjax_speedup": med / t_fwd["median_s"],
+            "fpvjax_speedup": statistics.median(pair_ratios),
+            "fpvjax_speedup_block_medians": med / t_fwd["median_s"],
+            "paired": {"fpvjax_s": ours, "ratios": pair_ratios, "min_ratio": min(pair_ratios), "max_ratio": max(pair_ratios)},
             "agreement": agreement, "agreement_tol": AGREEMENT_TOL, "agrees": ok,
         }
         log(f"  peer {name}: median {med:.3f} s (min {min(walls):.3f}), nfev {info['nfev']} (~{info['n_steps_est']} steps), "
-            f"rhs {rhs_us:.1f} us/call; fpvjax {med / t_fwd['median_s']:.1f}x faster; agreement "
+            f"rhs {rhs_us:.1f} us/call; fpvjax {statistics.median(pair_ratios):.1f}x faster (median of {repeats} back-to-back "
+            f"pairs, range {min(pair_ratios):.1f}-{max(pair_ratios):.1f}; block medians {med / t_fwd['median_s']:.1f}x); agreement "
             + ", ".join(f"{d} {a['rel']:.2e}" for d, a in agreement.items()) + (" OK" if ok else " FAILED"))
     res["peer"] = peers
 
@@ -414,7 +437,10 @@ def main(argv=None) -> int:
     res["targets"] = {
         **TARGETS,
         "realtime_factor": t_fwd["realtime_factor"], "realtime_met": t_fwd["realtime_factor"] >= TARGETS["realtime_factor_min"],
-        "grad_over_forward": t_rev["over_loss_forward"], "grad_met": t_rev["over_loss_forward"] <= TARGETS["grad_over_forward_max"],
+        # judged on the back-to-back pairs (steadier on a shared CPU); the ratio of block medians beside it
+        "grad_over_forward": t_rev["paired"]["median_ratio"],
+        "grad_met": t_rev["paired"]["median_ratio"] <= TARGETS["grad_over_forward_max"],
+        "grad_over_forward_block_medians": t_rev["over_loss_forward"],
         "peer_speedup": peers["direct"]["fpvjax_speedup"], "peer_met": peers["direct"]["fpvjax_speedup"] >= TARGETS["peer_speedup_min"],
         "peer_speedup_vs_fused": peers["fused"]["fpvjax_speedup"],
         "agreement_met": peers["direct"]["agrees"] and peers["fused"]["agrees"],
@@ -427,6 +453,23 @@ def main(argv=None) -> int:
 
 
 PROFILE_REPEATS = 5
+
+
+def paired_ratio(fa, fb, args_a, args_b, pairs: int) -> dict:
+    """Time ``fa`` and ``fb`` (compiled) alternately, ``pairs`` times, and return the ratios time(fa) / time(fb) of
+    each pair.  On a shared CPU whose speed drifts over minutes (seen here: the same gradient 0.88 s and 1.16 s
+    a minute apart), the ratio of back-to-back runs is a steadier estimate than the ratio of two medians taken
+    in separate blocks; the median and the spread of the per-pair ratios are reported."""
+    ta, tb = [], []
+    for i in range(pairs):
+        # alternate which goes first, so a slow phase does not always land on the same one
+        for f, args, acc in (((fa, args_a, ta), (fb, args_b, tb)) if i % 2 == 0 else ((fb, args_b, tb), (fa, args_a, ta))):
+            s = time.perf_counter()
+            block(f(*args))
+            acc.append(time.perf_counter() - s)
+    ratios = [a / b for a, b in zip(ta, tb)]
+    return {"pairs": pairs, "a_s": ta, "b_s": tb, "ratios": ratios, "median_ratio": statistics.median(ratios),
+            "min_ratio": min(ratios), "max_ratio": max(ratios), "ratio_of_mins": min(ta) / min(tb)}
 
 
 def _median_time(fn, args, n=PROFILE_REPEATS):
@@ -754,8 +797,9 @@ def print_table(res: dict) -> None:
                             f"{f['per_step_us']:.1f} us/step; real time x{f['realtime_factor']:.0f} "
                             f"(target >= {tg['realtime_factor_min']:.0f}: {mark(tg['realtime_met'])})"),
         ("loss forward", f"{lf['median_s']:.3f} s, compile {lf['compile_s']:.2f} s"),
-        ("grad (72, reverse)", f"{r['median_s']:.3f} s, compile {r['compile_s']:.2f} s; x{r['over_loss_forward']:.2f} loss forward "
-                               f"(target <= {tg['grad_over_forward_max']:.0f}: {mark(tg['grad_met'])})"),
+        ("grad (72, reverse)", f"{r['median_s']:.3f} s, compile {r['compile_s']:.2f} s; x{r['paired']['median_ratio']:.2f} loss forward "
+                               f"(median of {r['paired']['pairs']} back-to-back pairs, range {r['paired']['min_ratio']:.2f}-"
+                               f"{r['paired']['max_ratio']:.2f}; block medians x{r['over_loss_forward']:.2f}) (target <= {tg['grad_over_forward_max']:.0f}: {mark(tg['grad_met'])})"),
         ("jacfwd (3, forward)", f"{fm['jacfwd']['median_s']:.3f} s, compile {fm['jacfwd']['compile_s']:.2f} s; "
                                 f"x{fm['jacfwd_over_grad']:.2f} grad(3) = {fm['grad_recursive']['median_s']:.3f} s; "
                                 f"rel diff {fm['max_rel_diff_jacfwd_vs_grad']:.1e}, FD {fm['finite_difference_first_param']['rel_diff_vs_grad']:.1e}"),
