@@ -90,10 +90,13 @@ def float_points(rest_positions, q, v, body_index, local):
         (positions (np, 3), velocities (np, 3), lever arms (np, 3)).
     """
     nb = q.shape[0]
-    rot = _gather(rotation_matrix(q[:, 3:]), body_index, nb)
-    qb, vb = _gather(q, body_index, nb), _gather(v, body_index, nb)
+    # one gather of every per-float quantity at once (rotation, coordinates, velocities, rest position):
+    # on these tiny arrays each separate gather is a separate kernel, and the kernels are the cost
+    per_float = jnp.concatenate([rotation_matrix(q[:, 3:]).reshape(nb, 9), q, v, jnp.broadcast_to(rest_positions, (nb, 3))], axis=1)
+    g = _gather(per_float, body_index, nb)
+    rot, qb, vb, rest = g[:, :9].reshape(-1, 3, 3), g[:, 9:15], g[:, 15:21], g[:, 21:24]
     lever = jnp.einsum("pij,pj->pi", rot, local)
-    pos = _gather(rest_positions, body_index, nb) + qb[:, :3] + lever
+    pos = rest + qb[:, :3] + lever
     return pos, vb[:, :3] + jnp.cross(vb[:, 3:], lever), lever
 
 
