@@ -11,8 +11,10 @@ Gradients: reverse mode uses diffrax's ``RecursiveCheckpointAdjoint``
 (discretise-then-optimise: the gradient of the computed solution, exact to
 round-off, memory O(sqrt(steps)) by checkpointing); ``adjoint="forward"`` uses
 ``ForwardMode`` for ``jax.jvp``/``jax.jacfwd``: one jvp costs about 1.8 forward
-solves, so forward mode pays off for one or two parameters only; from three on,
-reverse mode is cheaper (measured in ``benchmarks/time_domain.py``).
+solves and the reverse gradient about 4.7 (of any number of parameters), so forward mode
+pays off for up to about three parameters (``jax.jacfwd`` of three measured 0.89-1.04x
+the reverse gradient of the same three) and reverse mode beyond (measured in
+``benchmarks/time_domain.py``).
 """
 
 from __future__ import annotations
