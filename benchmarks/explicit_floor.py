@@ -49,7 +49,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(Path(__file__).parent))
 
 from _machine import loadavg, machine_info  # noqa: E402
-from mooring_line import TARGETS, build, run_array  # noqa: E402
+from mooring_line import TARGETS, build, linearised_eigenvalues, run_array  # noqa: E402
 from fpvjax.array import default_array  # noqa: E402
 from fpvjax.cases import load_case  # noqa: E402
 from fpvjax.hydro import load_database  # noqa: E402
@@ -94,15 +94,9 @@ def rhs_costs(loops: dict, n_eval: int, rounds: int = ROUNDS) -> dict:
 
 
 def spectrum(model, q0) -> dict:
-    """Eigenvalues of the linearised vector field (calm water) at ``q0``: the fastest modes."""
-    flat, unravel = ravel_pytree(model.initial_state(q0))
-    minv = model.inverse_mass_matrix()
-    jac = jax.jit(jax.jacfwd(lambda y: ravel_pytree(model.vector_field(0.0, unravel(y), (None, minv)))[0]))(flat)
-    lam = np.linalg.eigvals(np.asarray(jac))
-    order = np.argsort(-np.abs(lam))
-    top = lam[order[:8]]
-    mag = np.abs(top)
-    return {"states": int(flat.size), "abs_max": float(mag[0]),
+    """The fastest modes of the linearised model at rest at ``q0``, with their damping ratios."""
+    top = linearised_eigenvalues(model, q0)[:8]
+    return {"states": int(ravel_pytree(model.initial_state(q0))[0].size), "abs_max": float(abs(top[0])),
             "fastest": [{"re": float(z.real), "im": float(z.imag), "abs": float(abs(z)),
                          "damping_ratio": float(-z.real / abs(z))} for z in top]}
 
@@ -126,7 +120,7 @@ def main(argv=None) -> int:
         for e in model.forces:
             loops[(kind, f"floats_plus_{e.name}_us")] = rhs_loop(eqx.tree_at(lambda m: m.forces, model, (e,)), q0, load, n_eval)
         spectra[kind] = spectrum(model, q0)
-    floats = eqx.tree_at(lambda m: m.forces, model, ())
+    floats = eqx.tree_at(lambda m: m.forces, model, ())  # the floats alone (the forces of either model removed)
     q_rest = jnp.zeros((floats.n_bodies, 6))
     loops[("floats_only", "rhs_us")] = rhs_loop(floats, q_rest, load, n_eval)
     costs = rhs_costs(loops, n_eval, 2 if args.quick else ROUNDS)

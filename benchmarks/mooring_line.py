@@ -195,15 +195,21 @@ def forward_section(array, db, duration, repeats, log, quick):
     return res
 
 
-def fastest_mode(model, q0) -> float:
-    """Largest |eigenvalue| of the linearised model at rest [rad/s] (the explicit step's stability bound)."""
+def linearised_eigenvalues(model, q0) -> np.ndarray:
+    """Eigenvalues of the linearised model (calm water) at rest at ``q0``, largest |lambda| first [1/s]."""
     from jax.flatten_util import ravel_pytree
 
     from fpvjax.sim._simulate import _vector_field
 
     flat, unravel = ravel_pytree(model.initial_state(q0))
     jac = jax.jacfwd(lambda y: _vector_field(0.0, y, (model, None, model.inverse_mass_matrix(), unravel)))(flat)
-    return float(np.max(np.abs(np.linalg.eigvals(np.asarray(jac)))))
+    lam = np.linalg.eigvals(np.asarray(jac))
+    return lam[np.argsort(-np.abs(lam))]
+
+
+def fastest_mode(model, q0) -> float:
+    """Largest |eigenvalue| of the linearised model at rest [rad/s] (the explicit step's stability bound)."""
+    return float(np.abs(linearised_eigenvalues(model, q0)[0]))
 
 
 def comparison_section(array, db, duration, log):

@@ -92,7 +92,7 @@ def float_points(rest_positions, q, v, body_index, local):
     nb = q.shape[0]
     # one gather of every per-float quantity at once (rotation, coordinates, velocities, rest position):
     # on these tiny arrays each separate gather is a separate kernel, and the kernels are the cost
-    per_float = jnp.concatenate([rotation_matrix(q[:, 3:]).reshape(nb, 9), q, v, jnp.broadcast_to(rest_positions, (nb, 3))], axis=1)
+    per_float = jnp.concatenate([rotation_matrix(q[:, 3:]).reshape(nb, 9), q, v, rest_positions], axis=1)
     g = _gather(per_float, body_index, nb)
     rot, qb, vb, rest = g[:, :9].reshape(-1, 3, 3), g[:, 9:15], g[:, 15:21], g[:, 21:24]
     lever = jnp.einsum("pij,pj->pi", rot, local)
