@@ -80,7 +80,6 @@ def _case(shape, hydro, cluster, log):
     from fpvjax.array import lattice_array
     from fpvjax.hydro import HydroSettings, expand_cluster, load_database, shipped_database
     from fpvjax.model import assemble, set_parameters
-    from fpvjax.sim import force_elements
     from fpvjax.waves import RegularWave, wave_load
 
     arr = lattice_array(*shape)
@@ -95,7 +94,7 @@ def _case(shape, hydro, cluster, log):
     else:
         db, radiation = expand_cluster(arr, cluster, 1), "per-float"
     t_db = time.perf_counter() - t0
-    model = assemble(arr, db, radiation=radiation, forces=force_elements(arr, mooring="quasi-static"))
+    model = assemble(arr, db, radiation=radiation, mooring="quasi-static")
     model = set_parameters(model, {"damping.quadratic.surge": QUAD_SURGE})
     t_asm = time.perf_counter() - t0 - t_db
     load = wave_load(RegularWave(height=0.045, period=1.2, heading_deg=0.0), db)

@@ -14,9 +14,8 @@ WR3 (H = 0.045 m, T = 1.20 s, heading 0, default ramp of three periods),
 ``DURATION`` = 60 s of model-scale time, motions saved at 120 Hz (and, as
 ``simulate`` does, the 50 Hz tension grid), quadratic damping
 ``damping.quadratic.surge`` = 4.5 N/(m/s)^2 (= 4.5e-6 N/(mm/s)^2) on every float
-set with ``set_parameters``, and the force elements the assembled model has (listed
-in the output; ``assemble(array, db)`` adds none at the time of writing: no ropes, no
-moorings).  Solver: ``SolverSettings()`` (Tsit5, PID controller, rtol 1e-6, atol 1e-9).
+set with ``set_parameters``, and no force elements (``assemble(array, db, forces=())``:
+the floats alone, no ropes, no moorings; listed in the output).  Solver: ``SolverSettings()`` (Tsit5, PID controller, rtol 1e-6, atol 1e-9).
 
 Without moorings surge, sway and yaw have no restoring force, so a radiation fit
 that is not passive at low frequency gives growing modes (seen with a stale cached
@@ -177,7 +176,7 @@ def build_case(db_path: Path | None, duration: float, log, stabilise: str = "aut
         db = load_database(array)
         db_source = "fpvjax.hydro.load_database()"
     t1 = time.perf_counter()
-    model = assemble(array, db)
+    model = assemble(array, db, forces=())
     t2 = time.perf_counter()
     model = set_parameters(model, {"damping.quadratic.surge": QUAD_SURGE})
     load = wave_load(WAVE, db)

@@ -318,7 +318,7 @@ def test_right_hand_side_cost_grows_linearly_with_floats(none_2x2, line):
     for shape in ((3, 2), (6, 6), (10, 10)):
         arr = lattice_array(*shape, mooring=False)
         db = _none_database(single, arr)
-        model = assemble(arr, db, radiation="per-float")
+        model = assemble(arr, db, radiation="per-float", forces=())
         nb = arr.n_floats
         sizes.append(nb)
         rad_cost.append(model.radiation.multiply_adds()["total"])
@@ -340,7 +340,7 @@ def test_right_hand_side_cost_grows_linearly_with_floats(none_2x2, line):
     for m in (4, 12, 36):
         arr = lattice_array(1, m, mooring=False)
         nbh = expand_cluster(arr, line[2], 1)
-        model = assemble(arr, nbh, radiation="per-float")
+        model = assemble(arr, nbh, radiation="per-float", forces=())
         costs.append(model.radiation.multiply_adds()["total"])
         floats.append(arr.n_floats)
     increments = np.diff(costs) / np.diff(floats)

@@ -35,7 +35,7 @@ def test_radiation_fit_reproduces_database(db):
 
 
 def test_regular_wave_matches_frequency_domain_rao(db, array):
-    model = assemble(array, db)
+    model = assemble(array, db, forces=())
     spring = _holding_spring(model)
     model = model.with_forces(spring)
     iw = int(np.argmin(np.abs(db.period - 1.2)))
@@ -89,7 +89,7 @@ def _released_heave_from_database(db, mass, t, x0):
 
 def test_heave_free_decay_of_single_float(single_db):
     arr, sdb = single_db
-    model = assemble(arr, sdb)
+    model = assemble(arr, sdb, forces=())
     x0 = 0.002
     q0 = np.zeros((1, 6))
     q0[0, 2] = x0
@@ -114,7 +114,7 @@ def test_heave_free_decay_of_single_float(single_db):
 
 
 def test_energy_never_grows_without_excitation(db, array):
-    model = assemble(array, db)
+    model = assemble(array, db, forces=())
     rng = np.random.default_rng(1)
     q0 = np.zeros((6, 6))
     q0[:, 2] = rng.uniform(-2e-3, 2e-3, 6)
@@ -143,7 +143,7 @@ def _loss_fn(model, load, duration=3.0):
 
 
 def test_gradients_match_finite_differences(db, array):
-    base = assemble(array, db).with_forces(dof_spring(6, name="spring", stiffness=[0.05, 0.05, 0, 0, 0, 1e-4]))
+    base = assemble(array, db, forces=()).with_forces(dof_spring(6, name="spring", stiffness=[0.05, 0.05, 0, 0, 0, 1e-4]))
     load = wave_load(RegularWave(0.03, 1.2, ramp_duration=1.0), db)
     loss = _loss_fn(base, load)
     values = {"damping.quadratic.surge": 4.5, "body.mass": 0.0135, "spring.stiffness.surge": 0.05}
@@ -157,7 +157,7 @@ def test_gradients_match_finite_differences(db, array):
 
 
 def test_vmap_over_damping_equals_loop(db, array):
-    base = assemble(array, db)
+    base = assemble(array, db, forces=())
     load = wave_load(RegularWave(0.03, 1.2, ramp_duration=1.0), db)
     loss = _loss_fn(base, load, duration=2.0)
     batch = jnp.array([0.5, 2.0, 8.0])
@@ -168,7 +168,7 @@ def test_vmap_over_damping_equals_loop(db, array):
 
 
 def test_failed_solve_raises_with_advice(db, array):
-    model = assemble(array, db)
+    model = assemble(array, db, forces=())
     load = wave_load(RegularWave(0.03, 1.2), db)
     with pytest.raises(SimulationError, match="max_steps"):
         simulate(model, load, duration=5.0, settings=SolverSettings(max_steps=10))
@@ -180,7 +180,7 @@ def test_failed_solve_raises_with_advice(db, array):
 
 
 def test_bad_simulation_input(db, array):
-    model = assemble(array, db)
+    model = assemble(array, db, forces=())
     with pytest.raises(ValueError, match="duration must be a positive"):
         simulate(model, None, duration=-1.0)
     with pytest.raises(ValueError, match="output times"):
@@ -188,7 +188,7 @@ def test_bad_simulation_input(db, array):
 
 
 def test_modal_radiation_has_the_fitted_transfer_function(db, array):
-    model = assemble(array, db)
+    model = assemble(array, db, forces=())
     fit = radiation_fit(db)
     rad = model.radiation
     a, b, c = (np.asarray(x) for x in (rad.a, rad.b, rad.c))

@@ -20,7 +20,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ..model import ParameterError
+from ..model import DEFAULT_MOORING, ParameterError
 from ..sim import SolverSettings
 from ._data import LOG, as_runs, prepare_run
 from ._residuals import Group, group_forward, group_jacobian, group_value_and_grad, welch_amplitude
@@ -105,7 +105,7 @@ class CalibrationProblem:
 
     def __init__(self, runs, fit, *, array=None, model=None, db=None, params=None, initial=None, bounds=None, transforms=None,
                  scales=None, channels=None, weights=None, loss="time", t_start=None, t_end=None, fit_time_offset=True,
-                 waves=None, cases_file=None, mooring="quasi-static", grid_rate=400.0, max_time_offset=0.1,
+                 waves=None, cases_file=None, mooring=DEFAULT_MOORING, grid_rate=400.0, max_time_offset=0.1,
                  max_frequency=5.0, settings: SolverSettings | None = None):
         from ..array import default_array
         from ..hydro import load_database

@@ -34,6 +34,7 @@ import numpy as np
 from ..array import DOF_NAMES, ArrayDefinition, default_array
 from ..cases import DECAY_DAMPING, LoadCase, load_case
 from ..io import Run
+from ..model import DEFAULT_MOORING
 
 #: Default load-cell resolution [N]: 0.1 mN (a 16-bit converter over +-3.3 N), a quarter of the
 #: smallest rope tension spread of the reference cases (0.4 mN in WR3): the rope records step
@@ -114,7 +115,7 @@ def synthesize(
     model=None,
     effects: tuple = (),
     db=None,
-    mooring: str = "quasi-static",
+    mooring: str = DEFAULT_MOORING,
 ) -> Run:
     """A synthetic tank run of ``case``: the truth simulated, sampled and degraded (see the module doc).
 
@@ -144,7 +145,7 @@ def synthesize(
     """
     from ..hydro import load_database
     from ..model import model_parameters, set_parameters
-    from ..sim import case_model, check_result, default_max_steps, force_elements
+    from ..sim import case_model, check_result, default_max_steps
     from ..waves import wave_load
 
     case = load_case(case)
@@ -168,8 +169,7 @@ def synthesize(
     values = {**case.parameters(), **(params or {})}
     if model is None:
         db = db if db is not None else load_database(array)
-        elements = force_elements(array, mooring=mooring) + tuple(effects)
-        model, db = case_model(array, case, params=params, db=db, forces=elements)
+        model, db = case_model(array, case, params=params, db=db, mooring=mooring, extra_forces=tuple(effects))
     else:
         db = db if db is not None else (load_database(array) if case.is_wave else None)
         model = set_parameters(model.with_forces(*effects) if effects else model, values)

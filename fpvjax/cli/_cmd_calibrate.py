@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
+from ..model import DEFAULT_MOORING, MOORING_MODELS
 from ._common import CliError, array_from, emit, parse_params, split_assignment
 
 
@@ -26,7 +27,7 @@ def register(sub):
     p.add_argument("--no-time-offset", action="store_true", help="do not fit a time offset per run")
     p.add_argument("--array", help="array definition TOML (default: the reference 3x2)")
     p.add_argument("--cases", help="TOML file with extra [[case]] definitions")
-    p.add_argument("--mooring", choices=("quasi-static", "lumped", "auto"), default="quasi-static")
+    p.add_argument("--mooring", choices=MOORING_MODELS, default=DEFAULT_MOORING)
     p.add_argument("--report", metavar="DIR", help="write calibration.json and plots (overlays, loss history) into DIR")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=run)

@@ -7,6 +7,7 @@ from pathlib import Path
 import numpy as np
 
 from ..array import DOF_NAMES
+from ..model import DEFAULT_MOORING, MOORING_MODELS
 from ._common import CliError, array_from, emit, parse_params
 
 
@@ -27,7 +28,7 @@ def register(sub):
 def _common_args(p):
     p.add_argument("--array", help="array definition TOML (default: the reference 3x2)")
     p.add_argument("--param", action="append", default=[], metavar="NAME=VALUE", help="set a model leaf; repeatable")
-    p.add_argument("--mooring", choices=("quasi-static", "lumped", "auto"), default="quasi-static")
+    p.add_argument("--mooring", choices=MOORING_MODELS, default=DEFAULT_MOORING)
     p.add_argument("--json", action="store_true")
 
 

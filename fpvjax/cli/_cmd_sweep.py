@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..model import DEFAULT_MOORING, MOORING_MODELS
 from ._common import CliError, array_from, emit, parse_params, split_assignment
 
 
@@ -18,7 +19,7 @@ def register(sub):
     p.add_argument("--case", required=True, help="load case: WR1-WR10, WIRR1-WIRR3, or one from --cases")
     p.add_argument("--cases", help="TOML file with extra [[case]] definitions")
     p.add_argument("--array", help="array definition TOML (default: the reference 3x2)")
-    p.add_argument("--mooring", choices=("quasi-static", "lumped", "auto"), default="quasi-static")
+    p.add_argument("--mooring", choices=MOORING_MODELS, default=DEFAULT_MOORING)
     p.add_argument("--param", action="append", default=[], metavar="NAME=START:STOP:COUNT",
                    help="swept parameter: COUNT values from START to STOP (SI, or with a unit on each: "
                         "0.05N/mm:0.2N/mm:4), or a list V1,V2,...; repeatable; case.seed sweeps irregular seeds")

@@ -8,6 +8,7 @@ import sys
 
 from ..array import default_array, load_array
 from .._json import strict as _strict
+from ..model import DEFAULT_MOORING, MOORING_MODELS
 
 
 class CliError(ValueError):
@@ -65,5 +66,5 @@ def add_model_arguments(p, *, case_required: bool = True):
     p.add_argument("--array", help="array definition TOML (default: the reference 3x2)")
     p.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
                    help="set a model leaf, value in its SI unit or with a unit (0.183N/mm); repeatable")
-    p.add_argument("--mooring", choices=("quasi-static", "lumped", "auto"), default="quasi-static",
-                   help="mooring line model (default quasi-static; auto = as the array definition says)")
+    p.add_argument("--mooring", choices=MOORING_MODELS, default=DEFAULT_MOORING,
+                   help=f"mooring line model (default {DEFAULT_MOORING}; auto = as the array definition says)")

@@ -15,7 +15,7 @@ import numpy as np
 
 from ..array import DOF_NAMES, ArrayDefinitionError
 from ..hydro import HydroDatabaseError
-from ..model import ParameterError
+from ..model import DEFAULT_MOORING, MOORING_MODELS, ParameterError
 from ..sim import SimulationError
 from ._common import CliError, array_from as _array, emit as _emit
 
@@ -102,7 +102,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     params = sub.add_parser("params", help="list the model's named parameters (names, units, defaults)")
     params.add_argument("--array")
-    params.add_argument("--mooring", choices=("quasi-static", "lumped", "auto"), default="quasi-static",
+    params.add_argument("--mooring", choices=MOORING_MODELS, default=DEFAULT_MOORING,
                         help="list the leaves of this mooring model")
     params.add_argument("--json", action="store_true")
     params.set_defaults(func=_cmd_params)

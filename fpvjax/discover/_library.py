@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 from typing import Callable
 
 from ..array import DOF_NAMES
+from ..model import DEFAULT_MOORING
 from . import _effects_flow as flow
 from . import _effects_lines as lines
 
@@ -141,7 +142,7 @@ def apply_model_changes(model):
     return model
 
 
-def truth_model(case, effects=(), *, array=None, db=None, params=None, mooring: str = "quasi-static",
+def truth_model(case, effects=(), *, array=None, db=None, params=None, mooring: str = DEFAULT_MOORING,
                 duration: float | None = None):
     """(model, db) of ``case`` with hidden ``effects``: model changes applied and the case's wave bound in.
 
@@ -150,13 +151,13 @@ def truth_model(case, effects=(), *, array=None, db=None, params=None, mooring: 
     from ..array import default_array
     from ..cases import load_case
     from ..hydro import load_database
-    from ..sim import case_model, force_elements
+    from ..sim import case_model
     from ._drive import bind_drive, case_drive
 
     case = load_case(case)
     array = array or default_array()
     db = db if db is not None else load_database(array)
-    model, db = case_model(array, case, params=params, db=db, forces=force_elements(array, mooring=mooring) + tuple(effects))
+    model, db = case_model(array, case, params=params, db=db, mooring=mooring, extra_forces=tuple(effects))
     model = apply_model_changes(model)
     span = float(case.duration if duration is None else duration) + 2.0
     return bind_drive(model, case_drive(case, db, array, span)), db

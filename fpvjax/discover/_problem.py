@@ -75,7 +75,7 @@ class DiscoveryProblem:
         from ..array import default_array
         from ..calibrate._data import model_channel_names
         from ..hydro import load_database
-        from ..sim import case_model, force_elements
+        from ..sim import case_model
         from ..waves import wave_load
         from ._library import EFFECTS
 
@@ -96,7 +96,7 @@ class DiscoveryProblem:
                 continue
             self.candidates.append(spec.name)
         elements += list(extra_effects)
-        base, _ = case_model(array, None, db=db, forces=force_elements(array, mooring="quasi-static") + tuple(elements))
+        base, _ = case_model(array, None, db=db, mooring="quasi-static", extra_forces=tuple(elements))
         self.base_model = base
         produced = [c for c in model_channel_names(base) if c != "wave_elevation"]
         self.produced = produced

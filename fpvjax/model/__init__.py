@@ -1,6 +1,7 @@
 """The JAX time-domain model: assembly, equations of motion, force elements, parameters."""
 
-from ._assemble import assemble as assemble, radiation_fit as radiation_fit
+from ._assemble import (DEFAULT_MOORING as DEFAULT_MOORING, MOORING_MODELS as MOORING_MODELS, assemble as assemble,
+                        force_elements as force_elements, radiation_fit as radiation_fit)
 from ._excitation import HarmonicLoad as HarmonicLoad, SampledLoad as SampledLoad, ramp as ramp
 from ._forces import ForceElement as ForceElement, Param as Param
 from ._kinematics import (float_loads as float_loads, float_points as float_points, point_kinematics as point_kinematics,

@@ -17,7 +17,10 @@ import numpy as np
 from ..array import ArrayDefinition, default_array
 from ..hydro import HydroDatabase, cache_dir, load_database
 from ._model import Model, Radiation
+from ._mooring_lm import mooring_from_array
+from ._mooring_qs import quasi_static_mooring
 from ._radiation import RadiationFit, fit_radiation, real_modal_form
+from ._ropes import ropes_from_array
 
 LOG = logging.getLogger(__name__)
 
@@ -25,6 +28,10 @@ SHIPPED_FIT = "upm_3x2_radiation.npz"
 #: ``assemble(..., radiation=...)``: one fit of the whole coupled kernel, or one per float's column.
 RADIATION_STRUCTURES = ("dense", "per-float")
 _MEMORY_CACHE: dict[str, RadiationFit] = {}
+#: ``assemble(..., mooring=...)``: how the array's mooring lines are modelled (see :func:`force_elements`).
+MOORING_MODELS = ("quasi-static", "lumped", "auto")
+#: The one mooring default of the package (``assemble``, ``run_case``, calibration, sweeps and the CLI).
+DEFAULT_MOORING = "quasi-static"
 
 
 def _fit_key(db: HydroDatabase, tolerance: float) -> str:
@@ -82,6 +89,24 @@ def _radiation_module(fit: RadiationFit) -> Radiation:
     return Radiation(pair_sigma=f64(sigma), pair_omega=f64(omega), real_poles=f64(real), b=f64(b), c=f64(c))
 
 
+def force_elements(array: ArrayDefinition, *, mooring: str = DEFAULT_MOORING) -> tuple:
+    """The force elements ``array`` defines: its connecting ropes, then its mooring lines.
+
+    ``mooring``: ``"quasi-static"`` (massless straight line in series with its spring),
+    ``"lumped"`` (lumped-mass lines), or ``"auto"`` (each line as its definition's
+    ``model`` field says; quasi-static lines then carry their catenary sag).
+    """
+    if mooring not in MOORING_MODELS:
+        raise ValueError(f"mooring = {mooring!r} is unknown. Suggested solution: use one of {MOORING_MODELS}.")
+    elements = [ropes_from_array(array)] if array.ropes else []
+    if array.mooring_lines:
+        if mooring == "quasi-static":
+            elements.append(quasi_static_mooring(array))
+        else:
+            elements.extend(mooring_from_array(array, model=None if mooring == "auto" else mooring))
+    return tuple(elements)
+
+
 def assemble(
     array: ArrayDefinition | None = None,
     db: HydroDatabase | None = None,
@@ -90,17 +115,23 @@ def assemble(
     fit_tolerance: float = 0.03,
     damping_linear=None,
     damping_quadratic=None,
-    forces: tuple = (),
+    forces: tuple | None = None,
+    extra_forces: tuple = (),
+    mooring: str = DEFAULT_MOORING,
     radiation: str = "dense",
 ) -> Model:
-    """Build the JAX model of ``array`` (default: the reference 3x2) from its database.
+    """Build the whole JAX model of ``array`` (default: the reference 3x2) from its database:
+    floats, radiation memory, connectors and mooring.
 
     Args:
         array: the array definition.
         db: its hydrodynamic database (default: loaded for ``array``).
         fit: a radiation fit (default: fitted/cached for ``db``; ``radiation="dense"`` only).
         damping_linear, damping_quadratic: (nb, 6) other damping (default zero).
-        forces: force elements to include (ropes, lines, effects).
+        forces: the force elements (default: the array's own, :func:`force_elements`;
+            ``()`` for the floats alone).
+        extra_forces: elements added after ``forces`` (e.g. discovered effects).
+        mooring: the mooring line model of the default ``forces`` (:data:`MOORING_MODELS`).
         radiation: ``"dense"`` (one state-space fit of the whole coupled kernel) or
             ``"per-float"`` (the kernel as a sum of small passive pieces: each float
             alone for an ``interaction="none"`` database, rectangles of neighbours for
@@ -115,6 +146,7 @@ def assemble(
         raise ValueError("fit= is a fit of the whole kernel, used by radiation='dense' only. "
                          "Suggested solution: drop fit=, or assemble with radiation='dense'.")
     array = array or default_array()
+    forces = (force_elements(array, mooring=mooring) if forces is None else tuple(forces)) + tuple(extra_forces)
     db = db if db is not None else load_database(array)
     if tuple(db.body_names) != array.float_names:
         raise ValueError(
@@ -147,7 +179,7 @@ def assemble(
         radiation=memory,
         damping_linear=f64(np.zeros((nb, 6)) if damping_linear is None else damping_linear),
         damping_quadratic=f64(np.zeros((nb, 6)) if damping_quadratic is None else damping_quadratic),
-        forces=tuple(forces),
+        forces=forces,
         rho=f64(array.environment.rho),
         g=f64(array.environment.g),
         block_mass=block_mass,

@@ -17,48 +17,23 @@ import numpy as np
 
 from ..array import DOF_NAMES, ArrayDefinition, default_array
 from ..cases import LoadCase, load_case
+from ..hydro import load_database
 from ..io import Run
+from ..model import DEFAULT_MOORING, assemble, set_parameters
 from ._simulate import Simulation, SolverSettings, simulate
 from ._statics import static_equilibrium
 
-MOORING_MODELS = ("auto", "quasi-static", "lumped")
-
-
-def force_elements(array: ArrayDefinition, *, mooring: str = "auto") -> tuple:
-    """The ropes and mooring elements of ``array``.
-
-    ``mooring``: ``"quasi-static"`` (massless line in series with its spring),
-    ``"lumped"`` (lumped-mass lines), or ``"auto"`` (each line as its definition's
-    ``model`` field says).
-    """
-    from ..model import quasi_static_mooring, ropes_from_array
-
-    if mooring not in MOORING_MODELS:
-        raise ValueError(f"mooring must be one of {MOORING_MODELS}, got {mooring!r}.")
-    elements = [ropes_from_array(array)] if array.ropes else []
-    if array.mooring_lines:
-        if mooring == "quasi-static":
-            elements.append(quasi_static_mooring(array))
-        else:
-            from ..model import mooring_from_array
-
-            elements.extend(mooring_from_array(array, model=None if mooring == "auto" else mooring))
-    return tuple(elements)
-
 
 def case_model(array: ArrayDefinition | None = None, case: LoadCase | str | None = None, *, params: dict | None = None,
-               db=None, mooring: str = "quasi-static", forces: tuple | None = None):
-    """(model, database) for ``case`` on ``array``: the case's reference parameters, then ``params`` (SI).
+               db=None, mooring: str = DEFAULT_MOORING, forces: tuple | None = None, extra_forces: tuple = ()):
+    """(model, database) for ``case`` on ``array``: the assembled model (:func:`~fpvjax.model.assemble`)
+    with the case's reference parameters, then ``params`` (SI).
 
-    ``forces`` replaces the array's ropes and mooring (e.g. to add a discovered effect).
+    ``forces`` replaces the array's ropes and mooring; ``extra_forces`` (e.g. a discovered effect) are added.
     """
-    from ..hydro import load_database
-    from ..model import assemble, set_parameters
-
     array = array or default_array()
     db = db if db is not None else load_database(array)
-    elements = force_elements(array, mooring=mooring) if forces is None else tuple(forces)
-    model = assemble(array, db, forces=elements)
+    model = assemble(array, db, forces=forces, extra_forces=extra_forces, mooring=mooring)
     values = {}
     if case is not None:
         values.update(load_case(case).parameters())
@@ -109,7 +84,7 @@ def simulation_to_run(sim: Simulation, q_static, *, case: LoadCase | None = None
 
 
 def run_case(case: LoadCase | str, array: ArrayDefinition | None = None, *, duration: float | None = None,
-             params: dict | None = None, model=None, db=None, mooring: str = "quasi-static",
+             params: dict | None = None, model=None, db=None, mooring: str = DEFAULT_MOORING,
              settings: SolverSettings | None = None, q0=None, v0=None, attrs: dict | None = None,
              from_rest: bool = True) -> CaseRun:
     """Simulate ``case`` (name or :class:`LoadCase`) on ``array`` (default: the reference 3x2).
@@ -124,12 +99,8 @@ def run_case(case: LoadCase | str, array: ArrayDefinition | None = None, *, dura
     if model is None:
         model, db = case_model(array, case, params=params, db=db, mooring=mooring)
     elif params:
-        from ..model import set_parameters
-
         model = set_parameters(model, params)
     if db is None and case.is_wave:
-        from ..hydro import load_database
-
         db = load_database(array)
     duration = float(case.duration if duration is None else duration)
     load = wave_load(case.wave(), db, duration=duration) if case.is_wave else None

@@ -31,6 +31,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from ..model import DEFAULT_MOORING
+
 
 SMOOTH = ("mean", "std", "rms", "amplitude", "softmax", "softmin")
 NONSMOOTH = ("max", "min")
@@ -120,7 +122,7 @@ def _masks(case, t, duration, stat, window):
 
 def sensitivity(model_or_case, statistic, wrt, *, case=None, at: dict | None = None, duration: float | None = None,
                 settings=None, max_steps: int | None = None, temperature: float | None = None, window=None,
-                params: dict | None = None, array=None, db=None, mooring: str = "quasi-static"):
+                params: dict | None = None, array=None, db=None, mooring: str = DEFAULT_MOORING):
     """d(statistic)/d(leaf) for the leaves ``wrt``, by reverse-mode autodiff of one simulated run.
 
     Args:

@@ -27,6 +27,7 @@ import jax
 import numpy as np
 
 from ..cases import LoadCase, load_case
+from ..model import DEFAULT_MOORING
 from ._execute import SweepJob, finish_chunk, launch_chunk, prepare
 from ._forward import ForwardConfig, make_mesh, member_bytes_estimate, padded
 from ._plan import make_plan
@@ -115,7 +116,7 @@ def _chunk_plan(job, n_devices, chunk_size, memory_budget_bytes, one_load):
 def sweep(model_or_case, values: dict, *, mode: str = "grid", case=None, duration: float | None = None,
           chunk_size: int | None = None, memory_budget_bytes: float | None = None, keep_series: bool = False,
           devices=None, progress: bool = True, executor: str = "local", client=None, settings=None,
-          max_steps: int | None = None, params: dict | None = None, array=None, db=None, mooring: str = "quasi-static",
+          max_steps: int | None = None, params: dict | None = None, array=None, db=None, mooring: str = DEFAULT_MOORING,
           rope_lengths: bool = False, q0=None, v0=None, steps: str = "independent"):
     """Run a model over a grid (or zipped lists) of leaf values and return every member's statistics.
 
