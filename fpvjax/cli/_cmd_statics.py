@@ -43,7 +43,7 @@ def _model(args):
 
 def run_statics(args):
     from ..sim import static_equilibrium
-    from ..sim._pure import with_element_states
+    from ..model._model import with_element_states
 
     array, model, _ = _model(args)
     if not model.forces:

@@ -109,8 +109,9 @@ def _heldout_sim(u, kernel, learned, drive):
 @eqx.filter_jit
 def _trajectory(u, kernel, learned, drive):
     """States (q, v) on the grid of the model with the learned force, and the learned force there (G, nb, 3)."""
+    from ..model._model import with_element_states
     from ..sim import SolverSettings, solve, static_state
-    from ..sim._pure import default_max_steps, with_element_states
+    from ..sim._pure import default_max_steps
 
     model = _with_learned(u, kernel, learned, drive)
     q_static, elements, _ = static_state(model)

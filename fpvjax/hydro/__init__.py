@@ -21,7 +21,7 @@ from ._neighbourhood import (
     lattice_of as lattice_of,
     neighbourhood_pieces as neighbourhood_pieces,
     position_classes as position_classes,
-    radiation_pieces as radiation_pieces,
 )
+from ._pieces import radiation_pieces as radiation_pieces
 from ._mesh import first_irregular_frequency as first_irregular_frequency, float_body as float_body
 from ._rao import body_rao as body_rao, response_amplitude_operator as response_amplitude_operator

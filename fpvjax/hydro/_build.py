@@ -17,6 +17,7 @@ from ..array import ArrayDefinition, array_to_dict, default_array
 from ._bem import solve_bodies, wavenumber
 from ._database import SCHEMA_VERSION, HydroDatabase, HydroDatabaseError
 from ._mesh import first_irregular_frequency, float_body, panel_count
+from ._neighbourhood import cluster_array, expand_cluster
 
 LOG = logging.getLogger(__name__)
 
@@ -250,8 +251,6 @@ def compute_database(array: ArrayDefinition, settings: HydroSettings | None = No
 
 def _neighbourhood_database(array: ArrayDefinition, settings: HydroSettings, *, progress: bool) -> HydroDatabase:
     """Full interaction on the cluster (through the cache), expanded to the lattice by position class."""
-    from ._neighbourhood import cluster_array, expand_cluster
-
     cluster = cluster_array(array, settings.cluster_reach)
     cluster_db = load_database(cluster, dataclasses.replace(settings, interaction="full"), progress=progress)
     db = expand_cluster(array, cluster_db, settings.cluster_reach)

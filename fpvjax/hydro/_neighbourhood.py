@@ -42,7 +42,7 @@ centre is between floats):
 
 Every term is a principal sub-matrix of a full-interaction (positive
 semi-definite) B, so the sum is positive semi-definite, and each piece can be
-fitted as a passive state-space model of its own (:func:`radiation_pieces`).  The
+fitted as a passive state-space model of its own (:func:`fpvjax.hydro.radiation_pieces`).  The
 weights add up to the triangular (Bartlett) window :math:`t(d_r)\,t(d_c)`,
 :math:`t(d) = 1 - |d|/(R+1)`, on each coupling: the long-wave zig-zag mode gets zero
 damping instead of negative (covariance tapering by a positive-definite window,
@@ -364,60 +364,13 @@ def expand_cluster(array: ArrayDefinition, cluster: HydroDatabase, reach: int = 
     return db
 
 
-#: expanded database -> its cluster's database, for :func:`radiation_pieces` in this process
+#: expanded database -> its cluster's database, for :func:`expanded_from` in this process
 _CLUSTERS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
 
-def _cross_float_terms(matrix, nb: int) -> bool:
-    x = np.asarray(matrix).reshape((-1, nb, 6, nb, 6)).copy()
-    x[:, np.arange(nb), :, np.arange(nb), :] = 0.0
-    return bool(np.any(x != 0.0))
-
-
-def radiation_pieces(array: ArrayDefinition, db: HydroDatabase, cluster: HydroDatabase | None = None) -> list:
-    r"""The memory part of ``db`` as a sum of square pieces (see module doc), for per-piece radiation fits.
-
-    A database without cross-float terms (``interaction = "none"``) gives one piece per
-    float; a ``"neighbourhood"`` database gives its pieces, read from its cluster's
-    database (``cluster``, else the one it was expanded from in this process, else the
-    cache by the cluster's array and settings stored in ``db.attrs``).
-
-    Returns:
-        list of ``(members, damping, added_mass_minus_inf)``: float indices (s,), and
-        :math:`w_P B_P`, :math:`w_P (A_P - A_{\infty,P})` of shape (nw, 6 s, 6 s), with
-        :math:`\sum_P E_P (\cdot)_P E_P^T` equal to the database's B and A - A_inf.
-    Raises:
-        ValueError: a database with cross-float terms that is not a neighbourhood database.
-    """
-    nb = array.n_floats
-    if not any(_cross_float_terms(x, nb) for x in (db.added_mass, db.radiation_damping, db.added_mass_inf)):
-        out = []
-        for i in range(nb):
-            dof = np.arange(6 * i, 6 * i + 6)
-            own = (slice(None), dof[:, None], dof[None, :])
-            out.append(((i,), db.radiation_damping[own], db.added_mass[own] - db.added_mass_inf[own[1:]][None]))
-        return out
-    if str(db.attrs.get("interaction")) != "neighbourhood" or str(db.attrs.get("cluster_memory")) != "pieces":
-        raise ValueError(
-            "per-float radiation needs a database whose floats couple only to their neighbours: "
-            "interaction='none' or 'neighbourhood' (this one couples every float). "
-            "Suggested solution: build it with HydroSettings(interaction='neighbourhood') or 'none', "
-            "or assemble with radiation='dense'."
-        )
-    reach = int(db.attrs["cluster_reach"])
-    if cluster is None:
-        cluster = _CLUSTERS.get(db)
-    if cluster is None:
-        from ..array import array_from_dict
-        from ._build import HydroSettings, load_database
-
-        settings = json.loads(str(db.attrs["cluster_settings"]))
-        settings = {k: tuple(v) if isinstance(v, list) else v for k, v in settings.items()}
-        cluster = load_database(array_from_dict(json.loads(str(db.attrs["cluster_array"]))), HydroSettings(**settings),
-                                progress=False)
-    memory = cluster.added_mass - cluster.added_mass_inf[None]
-    return [(p.members, piece_matrix(cluster.radiation_damping, p), piece_matrix(memory, p))
-            for p in neighbourhood_pieces(array, reach)]
+def expanded_from(db: HydroDatabase) -> HydroDatabase | None:
+    """The cluster database ``db`` was expanded from in this process (None if not known here)."""
+    return _CLUSTERS.get(db)
 
 
 def _positions_only(array: ArrayDefinition, positions) -> ArrayDefinition:

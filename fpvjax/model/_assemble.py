@@ -7,7 +7,6 @@ capytaine, xarray or file access happens inside the JAX kernels.
 from __future__ import annotations
 
 import hashlib
-import logging
 from importlib import resources
 from pathlib import Path
 
@@ -15,14 +14,15 @@ import jax.numpy as jnp
 import numpy as np
 
 from ..array import ArrayDefinition, default_array
-from ..hydro import HydroDatabase, cache_dir, load_database
+from ..hydro import HydroDatabase, cache_dir, load_database, radiation_pieces
+from ._fit_io import load_fit, save_fit
 from ._model import Model, Radiation
 from ._mooring_lm import mooring_from_array
 from ._mooring_qs import quasi_static_mooring
+from ._piece_fit import piece_fits
+from ._piece_radiation import piece_radiation
 from ._radiation import RadiationFit, fit_radiation, real_modal_form
 from ._ropes import ropes_from_array
-
-LOG = logging.getLogger(__name__)
 
 SHIPPED_FIT = "upm_3x2_radiation.npz"
 #: ``assemble(..., radiation=...)``: one fit of the whole coupled kernel, or one per float's column.
@@ -39,30 +39,6 @@ def _fit_key(db: HydroDatabase, tolerance: float) -> str:
     return hashlib.sha256(f"{db.checksum()}|{tolerance}|v3-passive".encode()).hexdigest()[:24]
 
 
-def _save_fit(fit: RadiationFit, path: Path, key: str) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(".tmp.npz")
-    summary = fit.summary()
-    np.savez(tmp, a=fit.a, b=fit.b, c=fit.c, key=key, **{k: np.asarray(v) for k, v in summary.items()})
-    tmp.replace(path)
-
-
-def _load_fit(path: Path, key: str) -> RadiationFit | None:
-    try:
-        with np.load(path) as f:
-            if str(f["key"]) != key:
-                return None
-            return RadiationFit(
-                a=f["a"], b=f["b"], c=f["c"], order=int(f["order"]),
-                error_damping=float(f["error_damping"]), error_added_mass=float(f["error_added_mass"]),
-                max_real_pole=float(f["max_real_pole"]), passivity_margin=float(f["passivity_margin"]),
-                data_passivity_margin=float(f["data_passivity_margin"]),
-            )
-    except (OSError, KeyError, ValueError) as err:
-        LOG.warning("radiation fit cache %s unreadable (%s); refitting", path, err)
-        return None
-
-
 def radiation_fit(db: HydroDatabase, *, tolerance: float = 0.03) -> RadiationFit:
     """The radiation state-space fit of ``db``: from memory, the shipped file, the cache, or fitted."""
     key = _fit_key(db, tolerance)
@@ -73,12 +49,12 @@ def radiation_fit(db: HydroDatabase, *, tolerance: float = 0.03) -> RadiationFit
     fit = None
     for path in (shipped, cached):
         if path.exists():
-            fit = _load_fit(path, key)
+            fit = load_fit(path, key)
             if fit is not None:
                 break
     if fit is None:
         fit = fit_radiation(db.omega, db.added_mass, db.radiation_damping, db.added_mass_inf, tolerance=tolerance)
-        _save_fit(fit, cached, key)
+        save_fit(fit, cached, key)
     _MEMORY_CACHE[key] = fit
     return fit
 
@@ -158,10 +134,6 @@ def assemble(
         memory = _radiation_module(fit or radiation_fit(db, tolerance=fit_tolerance))
         block_mass = block_stiffness = False
     else:
-        from ..hydro import radiation_pieces
-        from ._piece_fit import piece_fits
-        from ._piece_radiation import piece_radiation
-
         pieces = radiation_pieces(array, db)
         memory = piece_radiation([m for m, _, _ in pieces], piece_fits(db.omega, pieces, tolerance=fit_tolerance))
         block_mass, block_stiffness = (not _cross_float_terms(x, nb) for x in (db.added_mass_inf, db.hydrostatic_stiffness))

@@ -212,3 +212,10 @@ class Model(eqx.Module):
         (element potential energies not included)."""
         qf, vf = y.q.reshape(-1), y.v.reshape(-1)
         return 0.5 * vf @ self.total_mass_matrix() @ vf + 0.5 * qf @ self.hydrostatic_stiffness @ qf
+
+
+def with_element_states(y0, elements):
+    """``y0`` with the element states replaced (e.g. by the lines' static shapes); None keeps them."""
+    if elements is None or y0.elements is None:
+        return y0
+    return eqx.tree_at(lambda y: y.elements, y0, elements, is_leaf=lambda x: x is None)

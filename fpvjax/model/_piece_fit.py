@@ -20,6 +20,8 @@ import logging
 
 import numpy as np
 
+from ..hydro import cache_dir
+from ._fit_io import load_fit, save_fit
 from ._radiation import RadiationFit, fit_radiation
 
 LOG = logging.getLogger(__name__)
@@ -39,18 +41,15 @@ def _piece_key(omega, damping, added_mass_minus_inf, tolerance) -> str:
 
 def fit_piece(omega, damping, added_mass_minus_inf, *, tolerance: float = 0.03) -> RadiationFit:
     """The (cached) passive fit of one piece: B and A - A_inf of shape (nw, 6 s, 6 s)."""
-    from ..hydro import cache_dir
-    from ._assemble import _load_fit, _save_fit
-
     key = _piece_key(omega, damping, added_mass_minus_inf, tolerance)
     fit = _MEMORY_CACHE.get(key)
     if fit is None:
         path = cache_dir().parent / "radiation" / f"{key}.npz"
-        fit = _load_fit(path, key) if path.exists() else None
+        fit = load_fit(path, key) if path.exists() else None
         if fit is None:
             n = damping.shape[-1]
             fit = fit_radiation(omega, added_mass_minus_inf, damping, np.zeros((n, n)), tolerance=tolerance)
-            _save_fit(fit, path, key)
+            save_fit(fit, path, key)
         _MEMORY_CACHE[key] = fit
     return fit
 

@@ -17,15 +17,9 @@ import jax.numpy as jnp
 import numpy as np
 
 from ..array import DOF_NAMES
+from ..model._model import with_element_states
 from ._simulate import SimulationError, SolverSettings, _explain, solve, solve_ensemble
 from ._statics import static_state
-
-
-def with_element_states(y0, elements):
-    """``y0`` with the element states replaced (e.g. by the lines' static shapes); None keeps them."""
-    if elements is None or y0.elements is None:
-        return y0
-    return eqx.tree_at(lambda y: y.elements, y0, elements, is_leaf=lambda x: x is None)
 
 
 def default_max_steps(duration: float) -> int:

@@ -30,7 +30,7 @@ from jax.flatten_util import ravel_pytree
 import numpy as np
 
 from ..model._excitation import SampledLoad
-from ..model._model import Model, State
+from ..model._model import Model, State, with_element_states
 
 
 class SimulationError(RuntimeError):
@@ -307,8 +307,6 @@ def simulate(
     check_times(duration, load, [t_motion, t_tension])
     check_model(model)
     max_steps = settings.max_steps or max(4096, int(2000 * duration))
-    from ._pure import with_element_states
-
     y0 = with_element_states(model.initial_state(q0, v0), elements0)
     ys, result, steps = solve(model, load, y0, (jnp.asarray(t_motion), jnp.asarray(t_tension)), float(duration), settings, max_steps)
     if result != diffrax.RESULTS.successful:
