@@ -18,7 +18,7 @@ import xarray as xr
 
 import fpvjax.io._csv as io_csv
 import fpvjax.io._netcdf as io_netcdf
-from fpvjax.io import Run, RunError, RunFileError, read_run, write_run
+from fpvjax.io import UNITS, Run, RunError, RunFileError, UnitError, read_run, write_run
 
 T_MOTION = np.arange(600) / 120.0  # 5 s at 120 Hz (the tank's motion rate)
 T_TENSION = np.arange(250) / 50.0  # 5 s at 50 Hz (the tank's tension rate)
@@ -136,6 +136,17 @@ def test_csv_units_header_reads_as_si(tmp_path):
     np.testing.assert_array_equal(back.channel("rope2_tension")[1], [0.245, np.nan, 0.001])
 
 
+def test_one_unit_table_for_files_and_parameter_values():
+    from fpvjax.model import UnitError as ParameterUnitError, parse_quantity
+
+    assert ParameterUnitError is UnitError
+    si = {"length": "m", "angle": "rad", "force": "N", "time": "s"}
+    for quantity, table in UNITS.items():
+        for unit, (num, den) in table.items():  # a file's factor is the parameter parser's, to the last bit
+            assert parse_quantity(f"1 {unit}", si[quantity]) == num / den
+    assert UNITS["length"]["mm"] == (1.0, 1000.0) and UNITS["angle"]["deg"] == (math.pi / 180.0, 1.0)
+
+
 def test_write_in_declared_units_reads_back_within_one_ulp(run, tmp_path):
     path = tmp_path / "mm.nc"
     write_run(run, path, units={"body1_surge": "mm", "body1_pitch": "deg", "line1_tension": "kN"})
@@ -146,7 +157,7 @@ def test_write_in_declared_units_reads_back_within_one_ulp(run, tmp_path):
     back = read_run(path)
     for name in ("body1_surge", "body1_pitch", "line1_tension"):
         np.testing.assert_array_max_ulp(back.channel(name)[1], run.channel(name)[1], maxulp=2)
-    with pytest.raises(RunError, match=r"channel 'body1_pitch': unit 'mm' is a unit of length, but 'body1_pitch' measures angle"):
+    with pytest.raises(UnitError, match=r"channel 'body1_pitch': unit 'mm' is a unit of length, but 'body1_pitch' measures angle"):
         write_run(run, tmp_path / "bad.nc", units={"body1_pitch": "mm"})
 
 

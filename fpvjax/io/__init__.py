@@ -15,4 +15,4 @@ from ._runs import (
     RunFileError as RunFileError,
     channel_quantity as channel_quantity,
 )
-from ._units import SI_UNITS as SI_UNITS, UNITS as UNITS, UnitError as UnitError
+from .._units import SI_UNITS as SI_UNITS, UNITS as UNITS, UnitError as UnitError

@@ -33,8 +33,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ._runs import Run, RunError, RunFileError, atomic_write, channel_quantity, check_usable, time_groups
-from ._units import SI_UNITS, from_si, output_units, to_si
+from .._units import SI_UNITS, UnitError, from_si, to_si
+from ._runs import (Run, RunError, RunFileError, atomic_write, channel_quantity, check_usable, output_units,
+                    time_groups)
 
 _DIRECTIVES = ("units", "attrs", "channel_attrs")
 
@@ -154,7 +155,7 @@ def read_csv(path: str | os.PathLike) -> Run:
         raise RunFileError(f"{path}: neither netCDF (no netCDF/HDF5 signature) nor CSV (not UTF-8 text).") from exc
     try:
         run = _parse(text)
-    except RunError as exc:
+    except (RunError, UnitError) as exc:
         raise RunFileError(f"{path}: {exc}") from exc
     check_usable(run, str(path))
     return run

@@ -15,7 +15,7 @@ Layout written (``shared/spec/measured-data.md``)::
 
 On reading, any 1-D variable named ``time`` or ``time_*`` is a time coordinate; every
 other variable must be a known channel on one of them.  ``units`` attributes are
-converted to SI (:mod:`._units`); ``_FillValue`` / missing values read as NaN.
+converted to SI (:mod:`fpvjax._units`); ``_FillValue`` / missing values read as NaN.
 """
 
 from __future__ import annotations
@@ -30,8 +30,9 @@ import numpy as np
 import xarray as xr
 
 from ._csv import read_csv, write_csv
-from ._runs import Run, RunError, RunFileError, atomic_write, channel_quantity, check_usable, is_body_motion, plain, time_groups
-from ._units import SI_UNITS, from_si, output_units, to_si
+from .._units import SI_UNITS, UnitError, from_si, to_si
+from ._runs import (Run, RunError, RunFileError, atomic_write, channel_quantity, check_usable, is_body_motion,
+                    output_units, plain, time_groups)
 
 JSON_ATTR = "fpvjax_json_attrs"
 _SIGNATURES = (b"CDF\x01", b"CDF\x02", b"CDF\x05", b"\x89HDF\r\n\x1a\n")
@@ -173,7 +174,7 @@ def read_netcdf(path: str | os.PathLike) -> Run:
     try:
         channels, channel_attrs = _channels_from(ds)
         run = Run(channels, _join_attrs(dict(ds.attrs), "global attributes"), channel_attrs)
-    except RunError as exc:
+    except (RunError, UnitError) as exc:
         raise RunFileError(f"{path}: {exc}") from exc
     check_usable(run, str(path))
     return run

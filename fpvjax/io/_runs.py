@@ -21,6 +21,8 @@ from typing import Any
 
 import numpy as np
 
+from .._units import SI_UNITS, UnitError, variable_factor
+
 
 class RunError(ValueError):
     """A run (channels, time axes, attributes) that breaks the measured-data spec."""
@@ -32,7 +34,7 @@ class RunFileError(RunError):
 
 _DOFS = ("surge", "sway", "heave", "roll", "pitch", "yaw")
 _IDX = r"[1-9][0-9]*"
-#: Allowed channel names, as regular expressions, with their quantity (see :mod:`._units`).
+#: Allowed channel names, as regular expressions, with their quantity (see :mod:`fpvjax._units`).
 CHANNEL_PATTERNS: tuple[tuple[str, str], ...] = (
     (rf"body{_IDX}_(surge|sway|heave)", "length"),
     (rf"body{_IDX}_(roll|pitch|yaw)", "angle"),
@@ -299,3 +301,26 @@ def atomic_write(path: str | os.PathLike, write: Callable[[Path], None]) -> None
         tmp.unlink(missing_ok=True)
         raise
 
+
+def output_units(run: Run, units: Mapping[str, str] | None) -> dict[str, str]:
+    """Units to write each channel (and ``"time"``) in: SI unless ``units`` says otherwise.
+
+    Args:
+        run: the run to be written.
+        units: optional ``{name: unit}``; keys are channel names of ``run`` or ``"time"``
+            (all time axes of the file).
+
+    Raises:
+        UnitError: a key that is not a channel of ``run``, or a unit unknown for its quantity.
+    """
+    units = dict(units or {})
+    extra = sorted(set(units) - set(run.names) - {"time"})
+    if extra:
+        raise UnitError(f"units given for {extra}, which are not channels of the run (it has {list(run.names)}).")
+    out = {"time": units.get("time", "s")}
+    variable_factor(out["time"], "time", "time")
+    for name in run.names:
+        quantity = channel_quantity(name)
+        out[name] = units.get(name, SI_UNITS[quantity])
+        variable_factor(out[name], quantity, name)
+    return out

@@ -20,7 +20,7 @@ from ._piece_fit import piece_fits as piece_fits
 from ._ropes import Ropes as Ropes, ropes_from_array as ropes_from_array, smooth_ramp as smooth_ramp
 from ._spring import DofSpring as DofSpring, dof_spring as dof_spring
 from ._mooring_qs import QuasiStaticMooring as QuasiStaticMooring, quasi_static_mooring as quasi_static_mooring
-from ._units import UnitError as UnitError, parse_quantity as parse_quantity, unit_factor as unit_factor
+from .._units import UnitError as UnitError, parse_quantity as parse_quantity, unit_factor as unit_factor
 from ._catenary import solve_catenary as solve_catenary
 from ._line import LumpedLine as LumpedLine, line_dynamics as line_dynamics, make_line as make_line, static_shape as static_shape
 from ._mooring_lm import (
