@@ -32,6 +32,18 @@ def test_rope_law_is_exactly_zero_when_slack_and_linear_when_taut(moored):
     assert float(ropes.tension(q, jnp.zeros_like(q), moored)[0]) == 0.0
 
 
+def test_the_taut_gate_is_the_derivative_of_the_rope_law():
+    """The rope damping gate s'_eps and the line kernels' damping gate are one function, the derivative of s_eps."""
+    from fpvjax.model import _line, _ropes
+    from fpvjax.model._smooth import smooth_step
+
+    assert _ropes.smooth_step is smooth_step and _line.smooth_step is smooth_step
+    eps = 2e-6
+    x = jnp.linspace(-eps, 2 * eps, 61)[1:]  # off x = 0, where s_eps has a kink in its derivative's slope only
+    np.testing.assert_allclose(np.asarray(jax.vmap(jax.grad(smooth_ramp), (0, None))(x, eps)),
+                               np.asarray(smooth_step(x, eps)), rtol=1e-12, atol=1e-12)
+
+
 def test_static_equilibrium_is_symmetric_and_balanced(moored):
     q = np.asarray(static_equilibrium(moored))
     s = np.array([1, -1, 1, -1, 1, -1])

@@ -43,10 +43,6 @@ class EffectSpec:
     scales: dict = field(default_factory=dict)
     regressor: str = ""
 
-    @property
-    def element_name(self) -> str:
-        return f"effect.{self.name}"
-
 
 def _drag(dof):
     def build(array, drag_coefficient=0.0):

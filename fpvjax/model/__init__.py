@@ -17,7 +17,8 @@ from ._params import (
 from ._radiation import RadiationFit as RadiationFit, fit_radiation as fit_radiation
 from ._piece_radiation import PieceRadiation as PieceRadiation, piece_radiation as piece_radiation
 from ._piece_fit import piece_fits as piece_fits
-from ._ropes import Ropes as Ropes, ropes_from_array as ropes_from_array, smooth_ramp as smooth_ramp
+from ._ropes import Ropes as Ropes, ropes_from_array as ropes_from_array
+from ._smooth import smooth_ramp as smooth_ramp
 from ._spring import DofSpring as DofSpring, dof_spring as dof_spring
 from ._mooring_qs import QuasiStaticMooring as QuasiStaticMooring, quasi_static_mooring as quasi_static_mooring
 from .._units import UnitError as UnitError, parse_quantity as parse_quantity, unit_factor as unit_factor

@@ -105,12 +105,6 @@ def solve_catenary(span_x, span_z, length, ea, w, *, iterations: int = 40):
     return jnp.exp(x[0]), x[1] * scale
 
 
-def catenary_nodes(h, va, length, ea, w, n_segments: int):
-    """(x, z) [m] of the n_segments + 1 evenly spaced (in unstretched arc length) nodes from A."""
-    s = jnp.linspace(0.0, 1.0, n_segments + 1) * length
-    return profile(h, va, s, ea, w)
-
-
 def _end_jacobian(h, va, length, ea, w):
     """Analytic derivatives of the end point (x(L), z(L)) w.r.t. (H, V_A, L), in forms that stay exact as
     w L / H -> 0 (difference quotients written out; cf. MoorPy ``Catenary.py``'s stiffness terms)."""

@@ -30,7 +30,7 @@ tension acts only while the segment is stretched (a slack segment carries nothin
 with :math:`\lambda_i` the stretched length, :math:`BA` MoorDyn's internal damping [N s]
 and :math:`s_\epsilon` a C1 ramp that is exact (:math:`s_\epsilon(\varepsilon) = \varepsilon`) for strains above
 the smoothing width :math:`\epsilon` (default 1e-6) and zero in compression.  Unlike the ropes' ramp
-(:func:`~fpvjax.model._ropes.smooth_ramp`, shifted by :math:`\epsilon/2` when taut), this keeps the taut law
+(:func:`~fpvjax.model._smooth.smooth_ramp`, shifted by :math:`\epsilon/2` when taut), this keeps the taut law
 equal to MoorDyn's.  The damping acts only while taut (MoorDyn applies it always).
 
 Far end over a pulley: beyond the frictionless pulley a fixed-length wire leads to a
@@ -198,21 +198,6 @@ def _components(line: LumpedLine, r, v, length, length_rate):
     force = [nt + kn * upc + kt * tc for nt, upc, tc in zip(node_t, up, tangent)]
     force[2] = force[2] + weight
     return force, tension, tangent, sigma, seg
-
-
-def line_forces(line: LumpedLine, r, v, length, length_rate):
-    """Forces on every node of one line (or of a batch: leading axes on every argument and leaf).
-
-    Args:
-        r, v: (..., N+1, 3) node positions and velocities [m, m/s] (node 0 the fairlead, N the far end).
-        length, length_rate: (...) unstretched length between the ends [m] and its rate [m/s].
-    Returns:
-        (net force on each node (..., N+1, 3) [N] (tensions, weight, drag), segment tensions (..., N) [N],
-        node tangents (..., N+1, 3), submerged fractions (..., N+1)).
-    """
-    split = lambda a: [a[..., j] for j in range(3)]  # noqa: E731
-    force, tension, tangent, sigma, _ = _components(line, split(r), split(v), length, length_rate)
-    return jnp.stack(force, -1), tension, jnp.stack(tangent, -1), sigma
 
 
 def line_dynamics(line: LumpedLine, position, velocity, length, length_rate, fairlead, fairlead_velocity, far_end):

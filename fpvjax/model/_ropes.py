@@ -24,17 +24,7 @@ import jax.numpy as jnp
 from ..array import ArrayDefinition
 from ._forces import ForceElement, Param
 from ._kinematics import float_loads, float_points, safe_norm
-
-
-def smooth_ramp(x, eps):
-    """:math:`s_\\epsilon(x)` above; exactly 0 for x <= 0."""
-    xc = jnp.clip(x, 0.0, eps)
-    return jnp.where(x >= eps, x - 0.5 * eps, 0.5 * xc * xc / eps)
-
-
-def smooth_step(x, eps):
-    """:math:`s'_\\epsilon(x)`: 0 for x <= 0, 1 for x >= eps, linear between."""
-    return jnp.clip(x / eps, 0.0, 1.0)
+from ._smooth import smooth_ramp, smooth_step
 
 
 class Ropes(ForceElement):
@@ -92,15 +82,6 @@ class Ropes(ForceElement):
     def outputs(self, t, q, v, state, model):
         tension = self.tension(q, v, model)
         return {f"{n}_tension": tension[i] for i, n in enumerate(self.rope_names)}
-
-    def potential_energy(self, q, model):
-        """Elastic energy :math:`\\sum_r k \\int_0^{x} s_\\epsilon` [J] (for energy checks)."""
-        length, *_ = self._geometry(q, jnp.zeros_like(q), model)
-        x = length - self.unstretched_length
-        eps = self.smoothing
-        xc = jnp.clip(x, 0.0, eps)
-        e = jnp.where(x >= eps, 0.5 * (x - 0.5 * eps) ** 2 + eps**2 / 24.0, xc**3 / (6.0 * eps))
-        return jnp.sum(self.stiffness * e)
 
     def parameters(self):
         out = []

@@ -1,4 +1,4 @@
-"""Smooth, gradient-safe switches shared by the mooring-line kernels."""
+"""Smooth, gradient-safe switches shared by the rope and mooring-line kernels."""
 
 from __future__ import annotations
 
@@ -12,8 +12,16 @@ def smooth_positive(x, eps):
     return jnp.where(x >= eps, x, xc * xc * (2.0 - xc / eps) / eps)
 
 
+def smooth_ramp(x, eps):
+    """The rope law's C1 switch :math:`s_\\epsilon(x)`: exactly 0 for x <= 0, :math:`x^2/(2\\epsilon)`
+    up to eps, :math:`x - \\epsilon/2` beyond (:mod:`fpvjax.model._ropes`)."""
+    xc = jnp.clip(x, 0.0, eps)
+    return jnp.where(x >= eps, x - 0.5 * eps, 0.5 * xc * xc / eps)
+
+
 def smooth_step(x, eps):
-    """0 for x <= 0, 1 for x >= eps, linear between (gates damping to taut segments)."""
+    """:math:`s'_\\epsilon(x)`, the derivative of :func:`smooth_ramp`: 0 for x <= 0, 1 for x >= eps,
+    linear between (gates damping to taut ropes and segments)."""
     return jnp.clip(x / eps, 0.0, 1.0)
 
 
