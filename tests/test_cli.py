@@ -44,6 +44,23 @@ def test_bad_input_exits_2_with_a_message(capsys, argv, message):
     assert message in err
 
 
+@pytest.mark.parametrize("window", ["5:1", "3:3", "1:nan", "0:inf", "1:2:3", "a:b", "7"])
+def test_compare_refuses_a_bad_window_before_reading_any_file(capsys, window):
+    code, _, err = _run(capsys, "compare", "/nonexistent/sim.nc", "/nonexistent/meas.nc", "--window", window)
+    assert code == 2 and f"--window {window!r}: write T0:T1 in seconds with finite T0 < T1" in err
+
+
+def test_compare_window_check_survives_python_O():
+    """``python -O`` strips assert statements: the --window check must not be one."""
+    import subprocess
+    import sys
+
+    code = "import sys; from fpvjax.cli._main import main; sys.exit(main(sys.argv[1:]))"
+    done = subprocess.run([sys.executable, "-O", "-c", code, "compare", "/nonexistent/sim.nc", "/nonexistent/meas.nc",
+                           "--window", "5:1"], capture_output=True, text=True, timeout=300)
+    assert done.returncode == 2 and "--window '5:1': write T0:T1" in done.stderr, done.stderr
+
+
 def test_params_json_lists_the_naming_scheme(capsys):
     code, out, _ = _run(capsys, "params", "--json")
     table = json.loads(out)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 from ._common import CliError, emit
@@ -18,17 +19,23 @@ def register(sub):
     p.set_defaults(func=run)
 
 
+def _window(text: str) -> tuple[float, float]:
+    """``T0:T1`` [s] -> (T0, T1), checked with ``if`` (an ``assert`` would vanish under ``python -O``)."""
+    parts = text.split(":")
+    try:
+        window = tuple(float(x) for x in parts)
+    except ValueError:
+        window = ()
+    if len(window) != 2 or not all(math.isfinite(t) for t in window) or not window[1] > window[0]:
+        raise CliError(f"--window {text!r}: write T0:T1 in seconds with finite T0 < T1, e.g. --window 5:25.")
+    return window
+
+
 def run(args):
     from ..analysis import compare_runs
     from ..io import read_run
 
-    window = None
-    if args.window:
-        try:
-            window = tuple(float(x) for x in args.window.split(":"))
-            assert len(window) == 2 and window[1] > window[0]
-        except (ValueError, AssertionError):
-            raise CliError(f"--window {args.window!r}: write T0:T1 in seconds with T1 > T0.") from None
+    window = _window(args.window) if args.window else None
     if args.plot and Path(args.plot).suffix.lower() != ".png":
         raise CliError(f"--plot {args.plot!r}: give a file name ending in .png.")
     sim, meas = read_run(args.simulated), read_run(args.measured)
