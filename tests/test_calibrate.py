@@ -18,7 +18,7 @@ from fpvjax.calibrate import (
     calibrate,
     synthesize,
 )
-from fpvjax.calibrate._uncertainty import covariance
+from fpvjax.fit import covariance
 from fpvjax.cli._main import main
 
 DURATION = 6.0
@@ -97,8 +97,13 @@ def test_gradient_optimisers_recover_the_surge_damping(clean_run, method):
     assert result.loss_final < 0.01 * result.loss_initial
 
 
-def test_degraded_run_recovers_within_10_percent_and_3_standard_errors(noisy_run):
-    result = calibrate(noisy_run, FOUR, initial=START, measure_cost=False)
+@pytest.fixture(scope="module")
+def noisy_fit(noisy_run):
+    return calibrate(noisy_run, FOUR, initial=START, measure_cost=False)
+
+
+def test_degraded_run_recovers_within_10_percent_and_3_standard_errors(noisy_fit):
+    result = noisy_fit
     for name, value in TRUTH.items():
         fitted, se = result.parameters[name], result.std_errors[name]
         assert fitted == pytest.approx(value, rel=0.10), name
@@ -110,6 +115,34 @@ def test_degraded_run_recovers_within_10_percent_and_3_standard_errors(noisy_run
     assert 0.0005 < result.loss_final < 0.0035
     c = result.correlation
     assert np.allclose(c, c.T) and np.allclose(np.diag(c), 1.0)
+
+
+def test_fit_from_the_start_reaches_the_fit_from_the_truth(noisy_run, noisy_fit):
+    """Issue 23: the fit from 2.5x off stops at the optimum, not at a stall - the loss no higher than the fit started
+    at the truth (1e-6 relative) and every parameter within a tenth of a standard error of it (the stopping rule:
+    the Gauss-Newton step below 0.1 standard errors)."""
+    at_truth = calibrate(noisy_run, FOUR, initial=TRUTH, measure_cost=False)
+    for result in (noisy_fit, at_truth):
+        assert result.converged and result.criterion == "standard-errors", result.stop_reason
+        assert result.step_se <= 0.1 and result.relative_offset <= 0.1
+    assert noisy_fit.loss_final <= at_truth.loss_final * (1 + 1e-6)
+    for name in FOUR:
+        gap = abs(noisy_fit.parameters[name] - at_truth.parameters[name])
+        assert gap <= 0.2 * at_truth.std_errors[name], (name, gap / at_truth.std_errors[name])
+    d = noisy_fit.to_dict()["stopping"]
+    assert d["criterion"] == "standard-errors" and d["step_standard_errors"] <= 0.1
+
+
+def test_block_bootstrap_agrees_with_the_sandwich_standard_errors(noisy_fit):
+    """The residual bootstrap (moving blocks of each record's lag window, linear refits from the optimum: one Jacobian
+    in all) against the Newey-West sandwich: 60 replicates estimate a standard error to about +-9 %."""
+    from fpvjax.calibrate import bootstrap
+
+    out = bootstrap(noisy_fit, 60, seed=1)
+    assert out["cost"]["jacobians"] == 1 and noisy_fit.bootstrap is out
+    for name in FOUR:
+        ratio = out["std_errors"][name] / noisy_fit.std_errors[name]
+        assert 0.7 < ratio < 1.4, (name, ratio)
 
 
 def test_joint_fit_over_three_cases_recovers_one_shared_damping():
@@ -130,7 +163,7 @@ def test_runs_of_different_lengths_are_summed_in_separate_groups(clean_run):
     problem = CalibrationProblem([clean_run, short, clean_run], ["damping.quadratic.surge"])
     assert sorted(g.n_runs for g in problem.groups) == [1, 2] and problem.labels == ["WR3#1", "WR3#2", "WR3#3"]
     assert problem.block_id.size == sum(
-        sum(int(np.asarray(a).size) for a in g.a) for g in problem.groups)
+        sum(int(np.asarray(a).size) for a in g.runs.a) for g in problem.groups)
 
 
 # ---------------------------------------------------------------- gradient and uncertainty
@@ -191,6 +224,33 @@ def test_standard_errors_match_the_sampling_scatter_of_linear_regression():
     white = covariance(jac, r, np.zeros(n, int), ["a", "b"])[0]
     hac = covariance(jac, r, np.zeros(n, int), ["a", "b"], lagged=np.ones(n, bool))[0]
     assert 1.5 < np.sqrt(hac[1, 1] / white[1, 1]) < 2.5
+
+
+def test_a_pair_with_one_signature_is_reported_with_its_correlation_not_as_two_tight_values():
+    x = np.linspace(0, 1, 400)
+    jac = np.stack([x, 2.0 * x, np.cos(3 * x)], axis=1)  # k2 acts exactly as 2 k1
+    rng = np.random.default_rng(1)
+    diag: dict = {}
+    cov, corr, warnings, _ = covariance(jac, 0.01 * rng.standard_normal(x.size), np.zeros(x.size, int), ["k1", "k2", "c"],
+                                        diagnostics=diag)
+    assert np.isinf(cov[0, 0]) and np.isinf(cov[1, 1]) and np.isfinite(cov[2, 2])
+    assert corr[0, 1] == pytest.approx(1.0, abs=1e-9)
+    assert diag["undetermined"] == ["k1", "k2"] and any("not determined" in w for w in warnings)
+
+
+def test_too_short_and_strongly_correlated_records_are_warned_about():
+    rng = np.random.default_rng(2)
+    n = 60
+    x = np.linspace(0, 1, n)
+    jac = np.stack([np.ones(n), x, x**2, np.sin(5 * x), np.cos(5 * x), np.sin(9 * x)], axis=1)
+    e = np.zeros(n)
+    for i in range(1, n):  # AR(1), phi = 0.97: about 60 * 0.03 / 1.97 ~ 1 effective sample
+        e[i] = 0.97 * e[i - 1] + rng.standard_normal()
+    diag: dict = {}
+    _, _, warnings, _ = covariance(jac, e, np.zeros(n, int), list("abcdef"), lagged=np.ones(n, bool), diagnostics=diag)
+    assert diag["effective_n"] < 10 and diag["blocks"][0]["lag"] > 5
+    text = " ".join(warnings)
+    assert "too short for 6 fitted parameters" in text and "correlated in time beyond 0.9" in text
 
 
 def test_unidentifiable_parameters_are_warned_about():

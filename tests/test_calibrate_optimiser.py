@@ -8,7 +8,7 @@ and quickly; ``tests/test_calibrate.py`` runs the same optimiser on simulated ru
 import numpy as np
 import pytest
 
-from fpvjax.calibrate._optimise import _projected, levenberg_marquardt
+from fpvjax.fit import levenberg_marquardt, projected as _projected
 
 T = np.linspace(0.0, 6.0, 721)
 
@@ -41,7 +41,7 @@ class Sinusoid:
             z[2] -= (j @ r) / (j @ j)
         return z
 
-    # the problem interface of fpvjax.calibrate._optimise
+    # the problem interface of fpvjax.fit.levenberg_marquardt
     def values(self, x):
         return {"amplitude": float(np.exp(x[0])), "omega": float(np.exp(x[1]))}
 
@@ -90,9 +90,12 @@ def test_profiled_fit_reaches_the_joint_optimum_at_less_cost(start):
     fast = Sinusoid()
     accelerated = levenberg_marquardt(fast, start, max_iterations=60, profile=True, extend=True, broyden=True)
     assert plain.converged and accelerated.converged
-    # the same optimum (ftol 1e-6): loss, amplitude, frequency and offset
-    assert accelerated.loss == pytest.approx(plain.loss, rel=1e-6)
-    assert np.allclose(accelerated.x, plain.x, atol=1e-4)
+    # the same optimum (both within 0.1 standard errors of it): loss, amplitude, frequency and offset
+    # (each within 0.1 standard errors of it: the losses within a few hundredths of a noise variance s^2)
+    s2 = plain.loss / (T.size - 3)
+    se = np.sqrt(s2 * np.diag(np.linalg.inv(plain.jacobian.T @ plain.jacobian)))
+    assert abs(accelerated.loss - plain.loss) <= 0.05 * s2
+    assert np.all(np.abs(accelerated.x - plain.x) <= 0.2 * se), (accelerated.x - plain.x) / se
     assert np.exp(accelerated.x[1]) == pytest.approx(5.2, rel=1e-3) and accelerated.x[2] == pytest.approx(0.013, abs=1.5e-3)
 
     def cost(calls):  # a Jacobian of two tangents at its forward-mode price, 3 forwards
@@ -126,10 +129,73 @@ class Rosenbrock:
 
 
 def test_broyden_updates_and_extension_keep_levenberg_marquardt_convergent_in_a_curved_valley():
-    out = levenberg_marquardt(Rosenbrock(), np.array([-1.2, 1.0]), max_iterations=200, ftol=1e-15, xtol=1e-12,
-                              extend=True, broyden=True, max_step=10.0)
+    out = levenberg_marquardt(Rosenbrock(), np.array([-1.2, 1.0]), max_iterations=200, extend=True, broyden=True,
+                              max_step=10.0)
     assert out.converged and np.allclose(out.x, [1.0, 1.0], atol=1e-6) and out.loss < 1e-12
-    plain = levenberg_marquardt(Rosenbrock(), np.array([-1.2, 1.0]), max_iterations=200, ftol=1e-15, xtol=1e-12,
-                                max_step=10.0)
+    plain = levenberg_marquardt(Rosenbrock(), np.array([-1.2, 1.0]), max_iterations=200, max_step=10.0)
     assert np.allclose(plain.x, [1.0, 1.0], atol=1e-6)
     assert out.counts["forward"] > 0  # forward-only (chord) trials were taken
+
+
+class Valley:
+    """A long record (n = 200 000) of a model linear in two nearly collinear parameters: r = A x - y.
+
+    The columns are 0.99995 correlated, so the scaled Gauss-Newton Hessian has a condition number near
+    4e4 and the damped steps creep along the valley; the optimum is the linear least-squares solution.
+    """
+
+    n_runs = 0
+
+    def __init__(self, seed=3):
+        rng = np.random.default_rng(seed)
+        t = np.linspace(0.0, 1.0, 200_000)
+        a = np.sin(7.0 * t)
+        self.A = np.stack([a, a + 0.01 * np.cos(3.0 * t)], axis=1)
+        self.y = self.A @ np.array([1.0, 2.0]) + 0.05 * rng.standard_normal(t.size)
+        self.calls = {"forward": 0, "jacobian": 0}
+
+    def values(self, x):
+        return {"x1": float(x[0]), "x2": float(x[1])}
+
+    def forward(self, x):
+        self.calls["forward"] += 1
+        return self.A @ x - self.y, {}, True
+
+    def jacobian(self, x):
+        self.calls["jacobian"] += 1
+        return self.A @ x - self.y, self.A, {}, True
+
+
+def test_long_record_valley_is_fitted_to_a_tenth_of_a_standard_error():
+    # A relative-decrease rule (ftol 1e-6) stops this fit early: one standard error is worth 1/n = 5e-6 of the
+    # loss.  The scale-free rule stops where the Gauss-Newton step is below 0.1 standard errors.
+    problem = Valley()
+    exact = np.linalg.lstsq(problem.A, problem.y, rcond=None)[0]
+    r = problem.A @ exact - problem.y
+    cov = (r @ r) / (r.size - 2) * np.linalg.inv(problem.A.T @ problem.A)
+    se = np.sqrt(np.diag(cov))
+    out = levenberg_marquardt(problem, np.array([3.0, 0.5]), max_iterations=100, max_step=10.0)
+    assert out.converged and out.criterion == "standard-errors", out.reason
+    assert out.step_se <= 0.1 and out.relative_offset <= 0.1
+    assert np.all(np.abs(out.x - exact) <= 0.1 * se), ((out.x - exact) / se)
+    assert out.loss <= (r @ r) * (1 + 1e-12)
+
+
+def test_a_stall_is_detected_and_remedied():
+    # With the damping held large the steps creep (each well under half the Gauss-Newton step); the stall
+    # remedy (a search along the Gauss-Newton step) finishes the fit in fewer iterations than creeping would.
+    problem = Valley()
+    out = levenberg_marquardt(problem, np.array([3.0, 0.5]), max_iterations=100, max_step=10.0, stall_steps=2)
+    creep = levenberg_marquardt(Valley(), np.array([3.0, 0.5]), max_iterations=100, max_step=10.0, stall_steps=10_000)
+    assert out.converged and out.stalls >= 1
+    assert out.iterations < creep.iterations, (out.iterations, creep.iterations)
+
+
+def test_a_non_finite_start_is_refused():
+    class Broken(Valley):
+        def jacobian(self, x):
+            r, j, p, ok = super().jacobian(x)
+            return r * np.nan, j, p, ok
+
+    with pytest.raises(Exception, match="not finite.*Suggested solution"):
+        levenberg_marquardt(Broken(), np.array([3.0, 0.5]))

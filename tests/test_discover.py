@@ -387,7 +387,7 @@ def test_no_hidden_effect_no_discovery(db):
 
 def test_only_damping_leaves_have_a_neutral_value_to_drop():
     """Backward elimination pins a fudge damping at zero; a stiffness or a mass has no neutral value."""
-    from fpvjax.calibrate._transforms import FitParameter
+    from fpvjax.fit import FitParameter
     from fpvjax.discover._eliminate import neutral_value
 
     quad = FitParameter("damping.quadratic.surge", "N/(m/s)^2", 4.5, "log")

@@ -4,6 +4,7 @@
 * :func:`calibrate` - fit parameters by name to one or many runs (Levenberg-Marquardt,
   Gauss-Newton, Adam, L-BFGS) with a fitted time offset per run, standard errors,
   correlations and identifiability warnings;
+* :func:`bootstrap` - residual-bootstrap standard errors of a finished fit (refits batched with vmap);
 * :class:`CalibrationProblem` - the residuals, Jacobian and gradient behind it, for
   custom optimisers and benchmarks.
 """
@@ -18,4 +19,5 @@ from ._synth import (
     decay_case as decay_case,
     synthesize as synthesize,
 )
-from ._transforms import CalibrationError as CalibrationError, FitParameter as FitParameter
+from ..fit import CalibrationError as CalibrationError, FitParameter as FitParameter
+from ._bootstrap import bootstrap as bootstrap

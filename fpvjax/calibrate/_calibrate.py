@@ -9,16 +9,17 @@ import time
 import numpy as np
 
 from ._optimise import METHODS, optimise
+from ._noise import uncertainty_report
 from ._problem import CalibrationProblem
 from ._result import CalibrationResult
-from ._transforms import CalibrationError
-from ._uncertainty import covariance
+from ..fit import CalibrationError, covariance
 
 LOG = logging.getLogger("fpvjax.calibrate")
 
 _OPTIONS = {
-    "lm": {"max_iterations", "ftol", "xtol", "gtol", "max_rejections", "max_step", "profile_offsets", "extend", "broyden"},
-    "gauss-newton": {"max_iterations", "ftol", "xtol", "gtol", "max_rejections", "max_step", "profile_offsets"},
+    "lm": {"max_iterations", "step_tolerance", "stall_steps", "max_rejections", "max_step", "profile_offsets", "extend",
+           "broyden"},
+    "gauss-newton": {"max_iterations", "step_tolerance", "stall_steps", "max_rejections", "max_step", "profile_offsets"},
     "adam": {"max_iterations", "learning_rate", "ftol", "gtol", "patience"},
     "lbfgs": {"max_iterations", "memory", "ftol", "xtol", "gtol", "max_backtracks"},
 }
@@ -41,7 +42,7 @@ def calibrate(runs, fit, *, method: str = "lm", progress: bool = False, measure_
         array, model, db, mooring: the calibration model (default: the reference 3x2, quasi-static lines).
         params: fixed values {name: SI} on top of each run's case reference parameters.
         initial, bounds, transforms, scales: per fitted name: start value, (lower, upper),
-            ``"log"``/``"linear"`` (see :mod:`fpvjax.calibrate._transforms`), linear scale.
+            ``"log"``/``"linear"`` (see :mod:`fpvjax.fit._transforms`), linear scale.
         channels: channel names or glob patterns (default every channel the model produces).
         weights: {glob pattern: weight} per channel (default 1).
         loss: ``"time"`` (default), ``"spectral"``, ``"statistics"`` or a dict of them with weights.
@@ -56,10 +57,11 @@ def calibrate(runs, fit, *, method: str = "lm", progress: bool = False, measure_
         max_frequency: top of the spectral loss's band [Hz] (default 5).
         settings: :class:`fpvjax.sim.SolverSettings`.
 
-    Optimiser options: ``max_iterations``, ``ftol``, ``xtol``, ``gtol`` (all methods), and
-    ``learning_rate``, ``patience`` (adam), ``memory`` (lbfgs), ``max_rejections``, ``max_step``,
+    Optimiser options: ``max_iterations`` (all methods); ``step_tolerance`` (the convergence threshold on
+    the Gauss-Newton step in standard errors, default 0.1), ``stall_steps``, ``max_rejections``, ``max_step``,
     ``profile_offsets`` (lm, gauss-newton), ``extend``, ``broyden`` (lm): the accelerations, all on by
-    default (see :mod:`fpvjax.calibrate._optimise`).
+    default (see :mod:`fpvjax.fit._lm`); ``ftol``, ``gtol`` and ``learning_rate``, ``patience`` (adam),
+    ``xtol``, ``memory`` (lbfgs).
 
     Returns:
         a :class:`CalibrationResult`.
@@ -89,13 +91,20 @@ def _result(problem, outcome, method, wall) -> CalibrationResult:
     x = outcome.x
     n_fit = len(names)
     labels = [f"time_offset[{k}]" for k in problem.labels] if problem.fit_time_offset else []
+    uncertainty = {}
     if outcome.jacobian is not None:
+        diagnostics: dict = {}
         cov, corr, warnings, cond = covariance(outcome.jacobian, outcome.residuals, problem.block_id, names + labels,
-                                               lagged=problem.block_lagged)
+                                               lagged=problem.block_lagged, diagnostics=diagnostics)
+        uncertainty, more = uncertainty_report(problem, outcome.predictions or {}, diagnostics)
+        warnings = warnings + more
     else:
         p = x.size
         cov, corr, cond = np.full((p, p), np.nan), np.full((p, p), np.nan), math.nan
         warnings = ["no Jacobian at the optimum (the simulation failed there): no standard errors."]
+    if not outcome.converged:
+        warnings.append(f"the fit did not converge ({outcome.reason}): the values and standard errors are those of where it "
+                        "stopped.")
     for w in warnings:
         LOG.warning(w)
     se_x = np.sqrt(np.abs(np.diag(cov))) * np.abs(problem.derivatives(x))
@@ -116,7 +125,10 @@ def _result(problem, outcome, method, wall) -> CalibrationResult:
         time_offset_std_errors={k: float(se_x[n_fit + i]) for i, k in enumerate(problem.labels)} if offsets else {},
         loss_initial=float(outcome.history[0]["loss"]), loss_final=float(outcome.loss),
         loss_history=[float(h["loss"]) for h in outcome.history], history=history, iterations=int(outcome.iterations),
-        converged=bool(outcome.converged), stop_reason=outcome.reason, n_forward=c["forward"], n_jacobian=c["jacobian"],
+        converged=bool(outcome.converged), stop_reason=outcome.reason, criterion=outcome.criterion,
+        step_se=float(outcome.step_se), relative_offset=float(outcome.relative_offset), stalls=int(outcome.stalls),
+        uncertainty=uncertainty,
+        n_forward=c["forward"], n_jacobian=c["jacobian"],
         n_gradient=c["gradient"], jacobian_cost=cj, gradient_cost=cg,
         n_simulations=problem.simulations(c["forward"], c["jacobian"], c["gradient"]), n_runs=problem.n_runs,
         method=method, warnings=warnings, condition_number=float(cond), wall_s=float(wall),

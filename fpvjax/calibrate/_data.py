@@ -21,7 +21,7 @@ import numpy as np
 from ..array import DOF_NAMES
 from ..cases import CaseError, LoadCase, load_case
 from ..io import Run, read_run
-from ._transforms import CalibrationError
+from ..fit import CalibrationError
 
 LOG = logging.getLogger("fpvjax.calibrate")
 

@@ -1,7 +1,7 @@
 """A calibration problem: runs, fitted parameters and loss, as residuals, Jacobians and gradients of one vector.
 
 The vector ``x`` the optimisers move is ``[u_1 .. u_p, tau_1 .. tau_R / 10 ms]``: the
-fitted parameters in their unconstrained form (:mod:`._transforms`), then one time
+fitted parameters in their unconstrained form (:mod:`fpvjax.fit._transforms`), then one time
 offset per run when offsets are fitted.  Runs whose shapes agree (same simulated time,
 channels and samples) form one :class:`~._residuals.Group`, simulated together with
 ``vmap`` in one compiled solve; groups are summed.  Every evaluation is counted and
@@ -16,6 +16,7 @@ import statistics
 import time
 from dataclasses import dataclass, field
 
+import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -24,9 +25,14 @@ from ..model import ParameterError
 from ..sim import SolverSettings
 from ._data import LOG, as_runs, prepare_run
 from ._residuals import Group, group_forward, group_jacobian, group_value_and_grad, welch_amplitude
-from ._transforms import TIME_OFFSET_SCALE, CalibrationError, make_fit_parameters
+from ..fit import TIME_OFFSET_SCALE, CalibrationError, ParameterMap, RunKernel, make_fit_parameters, stack_runs
 
 LOSSES = ("time", "spectral", "statistics")
+
+
+@eqx.filter_jit
+def _batched_group_jacobian(us, taus, group):
+    return jax.vmap(lambda u, t: group_jacobian(u, t, group))(us, taus)
 
 
 @dataclass
@@ -71,16 +77,6 @@ def _per_run(value, label: str, index: int, what: str):
     return value
 
 
-def _stack(trees):
-    """The trees stacked leaf by leaf along a new axis 0.
-
-    Every leaf is stacked, also those equal in all runs: batching only the leaves that
-    differ trips optimistix's implicit Newton under ``jacfwd(vmap(...))`` when a batched
-    leaf does not enter the static residual (a per-case damping), seen with optimistix 0.1.
-    """
-    return jax.tree.map(lambda *x: jnp.stack([jnp.asarray(v) for v in x]), *trees)
-
-
 def streams_of(prep) -> tuple:
     """The run's fitted channels partitioned by identical sample times: ((names...), ...) in channel order."""
     out: list[list[str]] = []
@@ -102,6 +98,8 @@ def _signature(prep, load):
 
 class CalibrationProblem:
     """The fit of ``fit`` (parameter names) to ``runs``; see :func:`fpvjax.calibrate.calibrate` for the arguments."""
+
+    logger = LOG
 
     def __init__(self, runs, fit, *, array=None, model=None, db=None, params=None, initial=None, bounds=None, transforms=None,
                  scales=None, channels=None, weights=None, loss="time", t_start=None, t_end=None, fit_time_offset=True,
@@ -177,18 +175,25 @@ class CalibrationProblem:
             if streams_of(p) != streams:
                 raise CalibrationError(f"runs {first.label!r} and {p.label!r} share their shapes but not their channels' "
                                        "sampling; fit them in separate calls or resample one.")
-        model = _stack([p.model for p in preps]) if len(preps) > 1 else preps[0].model
         loads = [ld for _, _, ld in members]
-        load = None if loads[0] is None else jax.tree.map(lambda *x: jnp.stack(x), *loads)
         W = self._total_weight
         kinds = [k for k, _ in self.losses]
         R = len(preps)
-        t, y, a, spec_end, spec_ref, spec_a, spec_cfg, stat_ref, stat_a = ([] for _ in range(9))
+        grid_n = int(math.floor(first.duration * self.grid_rate + 1e-9)) + 1
+        index = {c: i for i, c in enumerate(names)}
+        pmap = ParameterMap.of(self.parameters)
+        kernels = []
+        for p, load in zip(preps, loads):
+            kernels.append(RunKernel(
+                model=p.model, load=load, q0=jnp.asarray(p.q0), t=tuple(jnp.asarray(p.t[chans[0]]) for chans in streams),
+                y=tuple(jnp.asarray(np.stack([p.y[c] for c in chans])) for chans in streams),
+                a=tuple(jnp.asarray(np.stack([p.mask[c] * math.sqrt(p.weight[c] / (p.mask[c].sum() * W)) / p.scale[c]
+                                              for c in chans])) for chans in streams),
+                params=pmap, channels=tuple(names), streams=tuple(tuple(index[c] for c in chans) for chans in streams),
+                duration=float((grid_n - 1) / self.grid_rate), grid_n=grid_n, grid_dt=1.0 / self.grid_rate,
+                settings=self.settings))
+        spec_end, spec_ref, spec_a, spec_cfg, stat_ref, stat_a = ([] for _ in range(6))
         for chans in streams:
-            t.append(jnp.asarray(np.stack([p.t[chans[0]] for p in preps])))
-            y.append(jnp.asarray(np.stack([[p.y[c] for c in chans] for p in preps])))
-            a.append(jnp.asarray(np.stack([[p.mask[c] * math.sqrt(p.weight[c] / (p.mask[c].sum() * W)) / p.scale[c]
-                                             for c in chans] for p in preps])))
             stat_ref.append(jnp.asarray([[(p.y[c][p.mask[c]].mean(), p.y[c][p.mask[c]].std()) for c in chans] for p in preps]))
             stat_a.append(jnp.asarray([[math.sqrt(p.weight[c] / (2 * W)) / p.scale[c] for c in chans] for p in preps]))
             cfg, ends, ref, sa = self._spectral(preps, chans, W) if "spectral" in kinds else ((4, 4, 1, 1.0), np.zeros((R, len(chans)), int),
@@ -197,14 +202,8 @@ class CalibrationProblem:
             spec_end.append(jnp.asarray(ends, dtype=jnp.int32))
             spec_ref.append(jnp.asarray(ref))
             spec_a.append(jnp.asarray(sa))
-        grid_n = int(math.floor(first.duration * self.grid_rate + 1e-9)) + 1
-        index = {c: i for i, c in enumerate(names)}
-        group = Group(model=model, load=load, q0=jnp.asarray(np.stack([p.q0 for p in preps])), t=tuple(t), y=tuple(y), a=tuple(a),
-                      spec_end=tuple(spec_end), spec_ref=tuple(spec_ref), spec_a=tuple(spec_a), stat_ref=tuple(stat_ref),
-                      stat_a=tuple(stat_a), channels=tuple(names),
-                      streams=tuple(tuple(index[c] for c in chans) for chans in streams), params=tuple(self.parameters),
-                      losses=self.losses, duration=float((grid_n - 1) / self.grid_rate), grid_n=grid_n,
-                      grid_dt=1.0 / self.grid_rate, spec_cfg=tuple(spec_cfg), settings=self.settings)
+        group = Group(runs=stack_runs(kernels), spec_end=tuple(spec_end), spec_ref=tuple(spec_ref), spec_a=tuple(spec_a),
+                      stat_ref=tuple(stat_ref), stat_a=tuple(stat_a), losses=self.losses, spec_cfg=tuple(spec_cfg))
         # Residual blocks (for the uncertainty): one per (loss, channel, run); -1 marks masked rows;
         # time-loss rows are time series (their errors may be correlated), the others are not.
         blocks, lagged = [], []
@@ -366,6 +365,29 @@ class CalibrationProblem:
                 row += n
             ju = np.concatenate([ju, jt], axis=1)
         return self._with_offsets(x, outs, 5), r, ju, self._predictions(outs, 3), ok
+
+    def batched_jacobian(self, xs):
+        """(residuals (B, n), Jacobians (B, n, len(x)), ok (B,)) at the B vectors ``xs``, each group in one ``vmap`` solve.
+
+        The offsets are those of each vector (no profiling); the batch compiles once per batch size.
+        """
+        xs = np.asarray(xs, dtype=float)
+        us, taus = zip(*(self.split(x) for x in xs))
+        us, taus = jnp.asarray(np.stack(us)), np.stack(taus)
+        rs, jus, jts, oks = [], [], [], np.ones(len(xs), bool)
+        for group, runs in zip(self.groups, self.group_runs):
+            t = jnp.asarray(taus[:, list(runs)])
+            out = jax.block_until_ready(_batched_group_jacobian(us, t, group))
+            rs.append(np.asarray(out[0]))
+            jus.append(np.asarray(out[1]))
+            jt = np.zeros(out[0].shape + (self.n_runs,))
+            jt[..., list(runs)] = np.asarray(out[2]) * TIME_OFFSET_SCALE
+            jts.append(jt)
+            for b in range(len(xs)):
+                oks[b] &= self._ok(jax.tree.map(lambda v, b=b: v[b], out[4]), out[0][b], out[1][b])
+        r, ju = np.concatenate(rs, axis=1), np.concatenate(jus, axis=1)
+        jac = np.concatenate([ju, np.concatenate(jts, axis=1)], axis=2) if self.fit_time_offset else ju
+        return r, jac, oks
 
     def value_and_gradient(self, x, *, count: bool = True):
         """(loss = sum of squared residuals, gradient d loss/dx, ok) by reverse mode."""

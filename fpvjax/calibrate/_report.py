@@ -13,7 +13,7 @@ import numpy as np
 
 from ..io import Run
 from ..io._runs import atomic_write
-from ._transforms import CalibrationError
+from ..fit import CalibrationError
 from .._json import strict as _strict
 
 #: Channels shown in the overlays when present in the fit, in this order (then the others).

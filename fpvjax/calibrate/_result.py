@@ -19,7 +19,7 @@ class CalibrationResult:
 
     Attributes:
         parameters: {name: fitted value}; initial: {name: start value}; units: {name: SI unit}.
-        std_errors: {name: standard error} (Gauss-Newton sandwich, see :mod:`._uncertainty`).
+        std_errors: {name: standard error} (Gauss-Newton sandwich, see :mod:`fpvjax.fit._uncertainty`).
         correlation: (p, p) correlation of the fitted parameters, in the order of ``names``.
         names: fitted parameter names.
         time_offsets, time_offset_std_errors: {run label: offset [s]} (empty when not fitted).
@@ -27,7 +27,15 @@ class CalibrationResult:
         loss_history: loss after each iteration (index 0: the start).
         history: per iteration {iteration, loss, parameters, simulations, counts} (simulation-equivalents
             and the counts of forwards, Jacobians and gradients, cumulative).
-        iterations: accepted iterations; converged, stop_reason: how it ended.
+        iterations: accepted iterations; converged, stop_reason: how it ended; criterion: the stopping rule that
+            ended it (``"standard-errors"``: the Gauss-Newton step below ``step_tolerance`` standard errors;
+            ``"stalled"``, ``"max-iterations"``, ``"exact"``, or the gradient methods' rules).
+        step_se: the Gauss-Newton step still on offer at the end, its largest entry in white-noise standard
+            errors; relative_offset: its length against the noise (Bates & Watts 1981); stalls: stall remedies
+            applied (:mod:`fpvjax.fit._lm`).
+        uncertainty: how the standard errors were formed and what limits them (:func:`fpvjax.fit.covariance`:
+            lag windows, effective sample sizes, quantised channels); bootstrap: a parametric bootstrap's
+            standard errors when one was run (:func:`fpvjax.calibrate.bootstrap`).
         n_forward, n_jacobian, n_gradient: problem-level evaluations of each kind (each simulates every run).
         jacobian_cost, gradient_cost: measured cost of one Jacobian / reverse gradient in forward evaluations.
         n_simulations: forward-simulation equivalents of the whole fit (per run, at the measured costs).
@@ -69,6 +77,12 @@ class CalibrationResult:
     wall_s: float
     runs: list
     losses: tuple = ()
+    criterion: str = ""
+    step_se: float = math.nan
+    relative_offset: float = math.nan
+    stalls: int = 0
+    uncertainty: dict = field(default_factory=dict)
+    bootstrap: dict = field(default_factory=dict)
     predictions_initial: dict = field(default_factory=dict, repr=False)
     predictions_final: dict = field(default_factory=dict, repr=False)
     measured: dict = field(default_factory=dict, repr=False)
@@ -93,6 +107,10 @@ class CalibrationResult:
                             "matrix": [[_num(v) for v in row] for row in np.asarray(self.correlation)]},
             "converged": bool(self.converged),
             "stop_reason": self.stop_reason,
+            "stopping": {"criterion": self.criterion, "step_standard_errors": _num(self.step_se),
+                         "relative_offset": _num(self.relative_offset), "stalls": int(self.stalls)},
+            "uncertainty": self.uncertainty,
+            "bootstrap": self.bootstrap,
             "method": self.method,
             "condition_number": _num(self.condition_number),
             "warnings": list(self.warnings),
@@ -124,7 +142,9 @@ class CalibrationResult:
                     f"(Jacobian = {self.jacobian_cost or math.nan:.2f} forwards)")
         else:
             cost = f"{self.n_jacobian} Jacobians, {self.n_forward} forwards, {self.n_gradient} gradients over {self.n_runs} run(s)"
-        lines.append(f"loss {self.loss_initial:.6g} -> {self.loss_final:.6g} in {self.iterations} iterations ({self.stop_reason}); "
-                     f"{cost}; {self.wall_s:.1f} s")
+        lines.append(f"loss {self.loss_initial:.6g} -> {self.loss_final:.6g} in {self.iterations} iterations; {cost}; {self.wall_s:.1f} s")
+        lines.append(f"stopped: {self.stop_reason}" + (f"; final Gauss-Newton step {self.step_se:.3g} standard errors"
+                                                       if math.isfinite(self.step_se) and self.criterion != "standard-errors" else "")
+                     + (f"; {self.stalls} stall(s) remedied" if self.stalls else ""))
         lines += [f"warning: {w}" for w in self.warnings]
         return "\n".join(lines)

@@ -22,6 +22,9 @@ def register(sub):
     p.add_argument("--loss", choices=LOSSES, default="time", help="time (default), spectral or statistics")
     p.add_argument("--method", choices=METHODS, default="lm", help="optimiser (default lm: Levenberg-Marquardt)")
     p.add_argument("--max-iterations", type=int, help="iteration limit")
+    p.add_argument("--step-tolerance", type=float, metavar="SE",
+                   help="converged when the Gauss-Newton step is below this many standard errors in every parameter "
+                        "(lm, gauss-newton; default 0.1)")
     p.add_argument("--t-start", type=float, help="start of the fitted window [s] (default: the case's steady window)")
     p.add_argument("--no-time-offset", action="store_true", help="do not fit a time offset per run")
     p.add_argument("--array", help="array definition TOML (default: the reference 3x2)")
@@ -80,7 +83,14 @@ def run(args):
     initial = parse_params(model, args.initial, "--initial")
     fixed = parse_params(model, args.param)
     bounds = _bounds(model, args.bounds)
+    if args.step_tolerance is not None:
+        if not (math.isfinite(args.step_tolerance) and args.step_tolerance > 0):
+            raise CliError(f"--step-tolerance must be a number of standard errors > 0, got {args.step_tolerance}.")
+        if args.method not in ("lm", "gauss-newton"):
+            raise CliError(f"--step-tolerance applies to --method lm or gauss-newton, not {args.method}.")
     options = {"max_iterations": args.max_iterations} if args.max_iterations else {}
+    if args.step_tolerance is not None:
+        options["step_tolerance"] = args.step_tolerance
     channels = [c.strip() for c in args.channels.split(",") if c.strip()] if args.channels else None
     result = calibrate(paths, args.fit, method=args.method, progress=not args.json, model=model, db=db, params=fixed,
                        initial=initial, bounds=bounds, channels=channels, weights=_weights(args.weight), loss=args.loss,

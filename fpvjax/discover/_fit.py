@@ -2,9 +2,14 @@ r"""Fits of a subset of the discovery vector, held-out errors, information crite
 
 A fit frees some entries of the vector ``x`` of a :class:`~._problem.DiscoveryProblem`
 (base parameters, the chosen effects' parameters, the training runs' time offsets)
-and runs calibration's Levenberg-Marquardt
-(:func:`fpvjax.calibrate._optimise.levenberg_marquardt`) on them; standard errors
-come from calibration's Gauss-Newton sandwich (:func:`fpvjax.calibrate._uncertainty.covariance`,
+and runs calibration's Levenberg-Marquardt (:func:`fpvjax.fit.levenberg_marquardt`) on
+them, with the training runs' time offsets profiled out (variable projection: each
+simulation gets each run's best offset, a grid of +-``OFFSET_SPAN`` around the fit's start
+offset then Gauss-Newton on the interpolation, :func:`fpvjax.fit.best_offset`) and step
+extension on.  Broyden's forward-only trials are off here: a discovery evaluation always
+computes the full sensitivity (:meth:`~._problem.DiscoveryProblem.sensitivity`), so a
+forward costs what a Jacobian does and an updated Jacobian would only be a worse one.
+Standard errors come from calibration's Gauss-Newton sandwich (:func:`fpvjax.fit.covariance`,
 one noise variance per run and channel).  Every Jacobian is the full one (all
 candidates' columns), so the last one of a fit is the screening matrix of the next step.
 
@@ -30,27 +35,34 @@ import math
 from dataclasses import dataclass, field
 
 import equinox as eqx
-import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ..calibrate._optimise import levenberg_marquardt
-from ..calibrate._transforms import TIME_OFFSET_SCALE
-from ..calibrate._uncertainty import covariance
+from ..fit import TIME_OFFSET_SCALE, best_offset, covariance, levenberg_marquardt, residual
 from ..sim import SimulationError
-from ._forward import residual
 
 LOG = logging.getLogger("fpvjax.discover")
 
 
 class _Subset:
-    """Calibration's optimiser interface over the freed entries ``active`` of the discovery vector."""
+    """The optimiser's problem interface (:mod:`fpvjax.fit._lm`) over the freed entries ``active`` of the discovery vector.
+
+    The freed entries are ordered model parameters first, then time offsets (``order``), so that
+    the offsets trail as the profiled optimiser expects.
+    """
+
+    logger = LOG
 
     def __init__(self, problem, active, x_full, runs):
         self.p = problem
-        self.active = list(active)
+        model = [i for i in active if i < problem.n_params]
+        offsets = [i for i in active if i >= problem.n_params]
+        self.active = model + offsets
         self.x_full = np.array(x_full, dtype=float)
         self.runs = list(runs)
+        self.n_runs = len(offsets)
+        self.can_profile = sorted(offsets) == sorted(problem.offset_index(k) for k in self.runs)
+        self.centers = {k: float(self.x_full[problem.offset_index(k)]) * TIME_OFFSET_SCALE for k in self.runs}
         self.last = None
 
     def full(self, xs):
@@ -85,6 +97,24 @@ class _Subset:
         out = [self.p.forward(x, k) for k in self.runs]
         return np.concatenate([o[0] for o in out]), {}, all(o[2] for o in out)
 
+    def profiled(self, xs):
+        """``xs`` with every run's offset at its best for the simulation at the model entries of ``xs``."""
+        x = self.full(xs)
+        for k in self.runs:
+            sim, _, ok = self.p.sensitivity(x, k)
+            if ok:
+                tau = _best_offset(sim, self.p.kernels[k], jnp.asarray(self.centers[k]), OFFSET_SPAN, OFFSET_POINTS)
+                x[self.p.offset_index(k)] = float(tau) / TIME_OFFSET_SCALE
+        return x[self.active]
+
+    def profiled_forward(self, xs):
+        xs = self.profiled(xs)
+        return (xs, *self.forward(xs))
+
+    def profiled_jacobian(self, xs):
+        xs = self.profiled(xs)
+        return (xs, *self.jacobian(xs))
+
     def values(self, xs):
         x = self.full(xs)
         return self.p.values(x, [self.p.names[i] for i in self.active if i < self.p.n_params])
@@ -100,8 +130,9 @@ class Fit:
         block_id: residual block (run, channel) per row.
         loss: sum of squared residuals; bic: information criterion; n_model_params: freed model parameters.
         values, std_errors: {name: SI} of the freed model parameters; offsets: {run: s}.
-        warnings: identifiability warnings; iterations; converged: the optimiser met a stopping rule (not
-            ``max_iterations``).
+        warnings: identifiability warnings; iterations; converged: the Gauss-Newton step fell below the tolerance
+            in standard errors (:mod:`fpvjax.fit._lm`); stop_reason: what stopped it; step_se: the final
+            Gauss-Newton step's largest entry [standard errors].
     """
 
     x: np.ndarray
@@ -118,6 +149,8 @@ class Fit:
     warnings: list = field(default_factory=list)
     iterations: int = 0
     converged: bool = True
+    stop_reason: str = ""
+    step_se: float = math.nan
 
     @property
     def error(self) -> float:
@@ -130,28 +163,33 @@ def information(residuals, block_id, k: int) -> float:
     return float(r.size * math.log(max(float(r @ r) / r.size, 1e-300)) + k * math.log(r.size))
 
 
-def fit(problem, active, x_start, *, max_iterations: int = 8, ftol: float = 1e-4, progress: bool = False,
+def fit(problem, active, x_start, *, max_iterations: int = 8, step_tolerance: float = 0.1, progress: bool = False,
         runs=None) -> Fit:
     """Levenberg-Marquardt over the entries ``active`` of the discovery vector, from ``x_start``, on ``runs``
-    (default the training runs)."""
+    (default the training runs); the runs' offsets profiled out when they are all freed (module doc).
+
+    It stops as calibration does (:mod:`fpvjax.fit._lm`): converged when the Gauss-Newton step is below
+    ``step_tolerance`` standard errors in every freed parameter."""
     runs = problem.train_runs if runs is None else list(runs)
     x_start = np.array(x_start, dtype=float)
-    for k in runs:
-        if problem.offset_index(k) in active:
-            _, sim, ok = problem.forward(x_start, k)
-            if ok:
-                i = problem.offset_index(k)
-                tau, _ = _offset_gauss_newton(sim, jnp.asarray(x_start[i] * TIME_OFFSET_SCALE), problem.kernels[k])
-                x_start[i] = float(tau) / TIME_OFFSET_SCALE
     sub = _Subset(problem, active, x_start, runs)
-    out = levenberg_marquardt(sub, x_start[sub.active], max_iterations=max_iterations, ftol=ftol,
-                              xtol=1e-5, progress=progress)
+    if not sub.can_profile:  # some offsets fixed, or freed for other runs: search the freed ones once, then fit jointly
+        for k in runs:
+            if problem.offset_index(k) in active:
+                _, sim, ok = problem.forward(x_start, k)
+                if ok:
+                    i = problem.offset_index(k)
+                    tau, _ = _offset_gauss_newton(sim, jnp.asarray(x_start[i] * TIME_OFFSET_SCALE), problem.kernels[k])
+                    x_start[i] = float(tau) / TIME_OFFSET_SCALE
+        sub = _Subset(problem, active, x_start, runs)
+    out = levenberg_marquardt(sub, x_start[sub.active], max_iterations=max_iterations, step_tolerance=step_tolerance,
+                              progress=progress, profile=sub.can_profile, extend=True)
     x = sub.full(out.x)
     if sub.last is None or not np.array_equal(sub.last[0], x):
         sub.jacobian(out.x)
     _, r, jac = sub.last
     result = finish(problem, x, sub.active, r, jac, iterations=out.iterations, runs=runs)
-    result.converged = bool(out.converged)
+    result.converged, result.stop_reason, result.step_se = bool(out.converged), out.reason, out.step_se
     return result
 
 
@@ -217,14 +255,16 @@ def fit_on(problem, current, iterations: int, progress: bool = False):
 OFFSET_SPAN = 0.05
 
 
+#: Grid points of that search (0.5 ms apart).
+OFFSET_POINTS = 201
+
+_best_offset = eqx.filter_jit(best_offset)
+
+
 @eqx.filter_jit
-def _offset_gauss_newton(sim, tau, kernel, steps: int = 4):
-    grid = tau + jnp.linspace(-OFFSET_SPAN, OFFSET_SPAN, 201)
-    losses = jax.vmap(lambda t: jnp.sum(residual(sim, t, kernel) ** 2))(grid)
-    tau = grid[jnp.argmin(losses)]
-    for _ in range(steps):
-        r, jt = jax.jvp(lambda t: residual(sim, t, kernel), (tau,), (jnp.ones_like(tau),))
-        tau = tau - jnp.clip(jnp.vdot(jt, r) / jnp.maximum(jnp.vdot(jt, jt), 1e-300), -0.02, 0.02)
+def _offset_gauss_newton(sim, tau, kernel):
+    """(best offset within +-OFFSET_SPAN of ``tau`` [s], the run's residual there) for a grid simulation."""
+    tau = best_offset(sim, kernel, tau, OFFSET_SPAN, OFFSET_POINTS)
     return tau, residual(sim, tau, kernel)
 
 

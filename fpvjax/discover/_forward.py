@@ -7,118 +7,35 @@ recompilation per candidate, and the sensitivity of the data to every candidate
 comes out of one forward-mode Jacobian at the base optimum (the linearised screening
 of :mod:`._workflow`).
 
-The residual is the calibration's (:mod:`fpvjax.calibrate._residuals`): per run
-:math:`k`, channel :math:`c`, sample :math:`i`,
+Each run is a :class:`fpvjax.fit.RunKernel`, the residual kernel calibration uses too
+(:mod:`fpvjax.fit._kernel`): per run :math:`k`, channel :math:`c`, sample :math:`i`,
 :math:`r_{kci} = a_{kci}(\hat x_{kc}(t_{kci} - \tau_k) - y_{kci})` with
 :math:`a = m / s_c \sqrt{1/(N_{kc} C_{tot})}` (mask, channel spread, usable samples, channel
 count over all runs), so :math:`\sum r^2` is the mean normalised squared error and
 :math:`\sqrt{\sum r^2}` the normalised RMS error (0.05 for 5 % noise and a perfect
-model).  The model is simulated on a uniform grid and interpolated at the measured
-times shifted by the run's time offset (Catmull-Rom, as calibration does).
+model).  The fitted vector maps to values by calibration's transforms
+(:class:`fpvjax.fit.ParameterMap`), and the library's model changes
+(:func:`._library.apply_model_changes`) are applied after the parameters are set.
 """
 
 from __future__ import annotations
 
-import dataclasses
 import math
 
 import equinox as eqx
-import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ..calibrate._residuals import catmull_rom
-from ..sim import SolverSettings, channels as simulate_channels
+from ..fit import ParameterMap, RunKernel, predict, realised_model, residual, residual_jacobian, sensitivity
+from ..sim import SolverSettings
 from ._drive import bind_drive
 from ._library import apply_model_changes
 
+__all__ = ["RunKernel", "build_kernel", "kernel_sensitivity", "predict", "realised_model", "residual", "residual_jacobian"]
 
-class RunKernel(eqx.Module):
-    """One run ready for the compiled residual (S streams of channels sharing their sample times).
-
-    Attributes:
-        model: the candidate model of this run (case parameters set, wave drive bound).
-        load: its wave load (None: calm water); q0: (nbody, 6) start offset.
-        t, y, a: per stream (n_s,) sample times [s], (C_s, n_s) values [SI] and residual weights.
-        p_initial, p_scale: (P,) start values and linear scales of the fitted parameters [SI].
-        channels, streams, names and log (per fitted parameter: its name, log transform or linear),
-        duration, grid_n, grid_dt, settings: static.  Start values are leaves, not static, so fits
-        from other starts share the compiled solve.
-    """
-
-    model: object
-    load: object
-    q0: jnp.ndarray
-    t: tuple
-    y: tuple
-    a: tuple
-    p_initial: jnp.ndarray
-    p_scale: jnp.ndarray
-    channels: tuple = eqx.field(static=True)
-    streams: tuple = eqx.field(static=True)
-    names: tuple = eqx.field(static=True)
-    log: tuple = eqx.field(static=True)
-    duration: float = eqx.field(static=True)
-    grid_n: int = eqx.field(static=True)
-    grid_dt: float = eqx.field(static=True)
-    settings: SolverSettings = eqx.field(static=True)
-
-
-def realised_model(u, kernel: RunKernel):
-    """The run's model at the unconstrained vector ``u``: parameters set, model changes applied (traceable)."""
-    from ..model import set_parameters
-
-    values = {name: (kernel.p_initial[i] * jnp.exp(u[i]) if log else kernel.p_initial[i] + kernel.p_scale[i] * u[i])
-              for i, (name, log) in enumerate(zip(kernel.names, kernel.log))}
-    return apply_model_changes(set_parameters(kernel.model, values))
-
-
-def simulate_kernel(u, kernel: RunKernel, adjoint: str | None = None):
-    """Simulated channels on the grid (C, grid_n) and the solver result code."""
-    settings = kernel.settings if adjoint is None else dataclasses.replace(kernel.settings, adjoint=adjoint)
-    grid = jnp.minimum(jnp.arange(kernel.grid_n) * kernel.grid_dt, kernel.duration)
-    out, result = simulate_channels(realised_model(u, kernel), kernel.load, grid, grid, duration=kernel.duration,
-                                    settings=settings, q0=kernel.q0)
-    return jnp.stack([out[c] for c in kernel.channels]), result
-
-
-def predict(sim, tau, kernel: RunKernel) -> tuple:
-    """Model values at the measured times minus the offset, per stream (C_s, n_s)."""
-    return tuple(catmull_rom(sim[jnp.asarray(idx)], (kernel.t[s] - tau) / kernel.grid_dt)
-                 for s, idx in enumerate(kernel.streams))
-
-
-def residual(sim, tau, kernel: RunKernel):
-    pred = predict(sim, tau, kernel)
-    return jnp.concatenate([(kernel.a[s] * (pred[s] - kernel.y[s])).ravel() for s in range(len(kernel.streams))])
-
-
-@eqx.filter_jit
-def kernel_sensitivity(u, basis, kernel: RunKernel):
-    """(grid simulation (C, G), its derivative along the m columns of ``basis`` (C, G, m), result code).
-
-    Forward mode along the columns of ``basis`` (P, m) only.  The time offset does not enter
-    the simulation, so one sensitivity serves every offset (:func:`residual_jacobian`).
-    """
-    def sim_along(c):
-        s, result = simulate_kernel(u + basis @ c, kernel, adjoint="forward")
-        return s, (s, result)
-
-    dsim, (sim, result) = jax.jacfwd(sim_along, has_aux=True)(jnp.zeros(basis.shape[1]))
-    return sim, dsim, result
-
-
-@eqx.filter_jit
-def residual_jacobian(sim, dsim, tau, kernel: RunKernel):
-    """(residuals, d r / d u @ basis (n, m), d r / d tau (n,)) from a sensitivity (cheap: interpolation only)."""
-    r = residual(sim, tau, kernel)
-
-    def column(d):
-        return jax.jvp(lambda x: residual(x, tau, kernel), (sim,), (d,))[1]
-
-    ju = jax.vmap(column, in_axes=-1, out_axes=-1)(dsim)
-    jt = jax.jvp(lambda tt: residual(sim, tt, kernel), (tau,), (jnp.ones_like(tau),))[1]
-    return r, ju, jt
+#: The sensitivity of one run's simulation along the columns of a basis (compiled): see :func:`fpvjax.fit.sensitivity`.
+kernel_sensitivity = eqx.filter_jit(sensitivity)
+residual_jacobian = eqx.filter_jit(residual_jacobian)
 
 
 def build_kernel(prep, model, load, drive, params, total_channels: int, all_channels, *, grid_rate: float = 200.0,
@@ -163,9 +80,7 @@ def build_kernel(prep, model, load, drive, params, total_channels: int, all_chan
         a.append(jnp.asarray(np.stack(ws)))
     grid_n = int(math.floor(prep.duration * grid_rate + 1e-9)) + 1
     return RunKernel(model=bind_drive(model, drive), load=load, q0=jnp.asarray(prep.q0), t=tuple(t), y=tuple(y), a=tuple(a),
-                     channels=tuple(order), streams=tuple(tuple(index[c] for c in chans) for chans in streams.values()),
-                     p_initial=jnp.asarray([p.initial for p in params], dtype=float),
-                     p_scale=jnp.asarray([p.scale for p in params], dtype=float),
-                     names=tuple(p.name for p in params), log=tuple(p.transform == "log" for p in params),
+                     params=ParameterMap.of(params), channels=tuple(order),
+                     streams=tuple(tuple(index[c] for c in chans) for chans in streams.values()),
                      duration=float((grid_n - 1) / grid_rate), grid_n=grid_n, grid_dt=1.0 / grid_rate,
-                     settings=settings or SolverSettings())
+                     settings=settings or SolverSettings(), model_changes=apply_model_changes)

@@ -1,7 +1,7 @@
 r"""A discovery problem: training and held-out runs, the base parameters, the candidate effects.
 
 The fit vector is ``x = [u_1 .. u_P, tau_1 .. tau_R / 10 ms]``: the base parameters
-(calibration's transforms, :mod:`fpvjax.calibrate._transforms`, log for positive
+(calibration's transforms, :mod:`fpvjax.fit._transforms`, log for positive
 leaves), then every candidate's parameters (linear, :math:`p = s\,u` with the
 library's typical size :math:`s`, starting at the neutral 0; a fitted value is free to
 come out negative, so that "indistinguishable from 0" shows as such), then one time
@@ -24,7 +24,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ..calibrate._data import as_runs, prepare_run
-from ..calibrate._transforms import TIME_OFFSET_SCALE, CalibrationError, FitParameter, make_fit_parameters
+from ..fit import TIME_OFFSET_SCALE, CalibrationError, FitParameter, make_fit_parameters
 from ..sim import SolverSettings, check_result
 from ..sim import SimulationError
 from ._drive import case_drive

@@ -19,6 +19,10 @@ parameter, then one per fitted time offset); each entry maps to a physical value
 Every :math:`u` starts at the value that maps to the start value.  Standard errors
 are computed for :math:`u` and carried to :math:`p` by the derivative
 :math:`dp/du` (delta method); correlations are those of :math:`u`.
+
+Calibration and discovery both map their vectors with :class:`ParameterMap`, the
+traceable form of a list of :class:`FitParameter` (start values, scales and bounds are
+leaves, so fits from other starts share one compiled solve; the kinds are static).
 """
 
 from __future__ import annotations
@@ -26,6 +30,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import equinox as eqx
 import jax.numpy as jnp
 import numpy as np
 
@@ -64,27 +69,25 @@ class FitParameter:
         return self.lower is not None
 
     def to_physical(self, u):
-        """Physical value (JAX-traceable) of the unconstrained ``u``."""
-        if self.bounded:
-            s = 1.0 / (1.0 + jnp.exp(-u))
-            if self.transform == "log":
-                lo, hi = math.log(self.lower), math.log(self.upper)
-                return jnp.exp(lo + (hi - lo) * s)
-            return self.lower + (self.upper - self.lower) * s
-        if self.transform == "log":
-            return self.initial * jnp.exp(u)
-        return self.initial + self.scale * u
+        """Physical value (JAX-traceable) of the unconstrained ``u``: the same map as :class:`ParameterMap`."""
+        return ParameterMap.of([self]).value(jnp.reshape(u, (1,)), 0)
 
     def start(self) -> float:
         """The unconstrained value of ``initial``."""
+        return self.unconstrained(self.initial)
+
+    def unconstrained(self, value: float) -> float:
+        """The unconstrained ``u`` of a physical ``value`` (the inverse of :meth:`to_physical`, host)."""
         if self.bounded:
             if self.transform == "log":
                 lo, hi = math.log(self.lower), math.log(self.upper)
-                f = (math.log(self.initial) - lo) / (hi - lo)
+                f = (math.log(value) - lo) / (hi - lo)
             else:
-                f = (self.initial - self.lower) / (self.upper - self.lower)
+                f = (value - self.lower) / (self.upper - self.lower)
             return math.log(f / (1.0 - f))
-        return 0.0
+        if self.transform == "log":
+            return math.log(value / self.initial)
+        return (value - self.initial) / self.scale
 
     def derivative(self, u: float) -> float:
         """dp/du at ``u`` (host)."""
@@ -98,6 +101,50 @@ class FitParameter:
         if self.transform == "log":
             return self.initial * math.exp(u)
         return self.scale
+
+
+class ParameterMap(eqx.Module):
+    r"""The fitted parameters' transforms as a pytree: :math:`u \mapsto p` for every entry (module doc).
+
+    Attributes:
+        initial, scale, lower, upper: (P,) start values, linear scales and bounds [SI] (unbounded: 0).
+        names: (static) parameter names; log, bounded: (static) per parameter the transform's kind.
+    """
+
+    initial: jnp.ndarray
+    scale: jnp.ndarray
+    lower: jnp.ndarray
+    upper: jnp.ndarray
+    names: tuple = eqx.field(static=True)
+    log: tuple = eqx.field(static=True)
+    bounded: tuple = eqx.field(static=True)
+
+    @classmethod
+    def of(cls, params) -> "ParameterMap":
+        params = list(params)
+        def leaf(values):
+            return jnp.asarray(values, dtype=float).reshape(len(params))
+        return cls(initial=leaf([p.initial for p in params]), scale=leaf([p.scale for p in params]),
+                   lower=leaf([p.lower if p.bounded else 0.0 for p in params]),
+                   upper=leaf([p.upper if p.bounded else 0.0 for p in params]),
+                   names=tuple(p.name for p in params), log=tuple(p.transform == "log" for p in params),
+                   bounded=tuple(p.bounded for p in params))
+
+    def value(self, u, i: int):
+        """Physical value of entry ``i`` at the unconstrained ``u[i]`` (traceable; as :meth:`FitParameter.to_physical`)."""
+        if self.bounded[i]:
+            s = 1.0 / (1.0 + jnp.exp(-u[i]))
+            if self.log[i]:
+                lo, hi = jnp.log(self.lower[i]), jnp.log(self.upper[i])
+                return jnp.exp(lo + (hi - lo) * s)
+            return self.lower[i] + (self.upper[i] - self.lower[i]) * s
+        if self.log[i]:
+            return self.initial[i] * jnp.exp(u[i])
+        return self.initial[i] + self.scale[i] * u[i]
+
+    def values(self, u) -> dict:
+        """{name: physical value} for the unconstrained vector ``u`` (P,) (traceable)."""
+        return {name: self.value(u, i) for i, name in enumerate(self.names)}
 
 
 def make_fit_parameters(model, names, *, initial=None, bounds=None, transforms=None, scales=None) -> list[FitParameter]:

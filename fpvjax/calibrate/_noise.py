@@ -1,0 +1,80 @@
+r"""What the noise in the fitted data is, and so what the standard errors can claim (host side).
+
+The standard errors (:func:`fpvjax.fit.covariance`) are a Newey-West sandwich whose lag
+window follows each channel's residual correlation; this module names the three sources of
+correlated or non-Gaussian error a calibration meets and reports them with the result:
+
+* **time correlation** - per channel record the lag-one residual autocorrelation
+  :math:`\rho`, the lag window used and the effective sample size :math:`n (1-\rho)/(1+\rho)`;
+* **quantisation** - a channel recorded in steps :math:`q` (a load cell's resolution) carries
+  a rounding error of variance :math:`q^2/12`, white only when the signal moves by more than
+  :math:`q` between samples; a channel whose rounding is at least ``QUANTISED_SHARE`` of its
+  residual variance is listed with its step and share (its errors are correlated over the
+  samples the signal takes to cross a step, which the lag window then has to carry);
+* **the simulation grid** - the simulation is interpolated onto the measured times (cubic
+  convolution from ``grid_rate``), not the data resampled, so the data's noise is untouched;
+  the interpolation error is a deterministic model error (:mod:`fpvjax.calibrate._residuals`:
+  1e-4 of a channel's spread at 400 Hz) and is reported as the grid rate used.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+#: Share of a channel's residual variance above which its rounding (q^2/12) is reported.
+QUANTISED_SHARE = 0.05
+
+
+def quantisation_step(y: np.ndarray) -> float:
+    """The recording step of ``y`` (the smallest spacing of its distinct values when they sit on a lattice, else 0)."""
+    values = np.unique(y[np.isfinite(y)])
+    if values.size < 3 or values.size > 0.5 * y.size:
+        return 0.0
+    gaps = np.diff(values)
+    q = float(gaps.min())
+    if q <= 0 or not np.allclose(gaps / q, np.round(gaps / q), atol=1e-3):
+        return 0.0
+    return q
+
+
+def _decode(problem, block: int) -> tuple:
+    """(loss kind, channel, run label) of a residual block id (:meth:`CalibrationProblem._build_group`)."""
+    run = block % problem.n_runs
+    rest = block // problem.n_runs
+    channel = problem._all_channels[rest % len(problem._all_channels)]
+    return problem.losses[rest // len(problem._all_channels)][0], channel, problem.labels[run]
+
+
+def uncertainty_report(problem, predictions: dict, diagnostics: dict) -> tuple[dict, list]:
+    """(the result's ``uncertainty`` dict, extra warnings) from the covariance's ``diagnostics`` and the final predictions."""
+    channels = []
+    for b in diagnostics.get("blocks", []):
+        _, channel, label = _decode(problem, b["block"])
+        channels.append({"run": label, "channel": channel, "samples": b["n"], "lag1_correlation": round(b["rho"], 4),
+                         "lag_window": b["lag"], "effective_samples": round(b["effective_n"], 1)})
+    quantised, warnings = [], []
+    for prep in problem.preps:
+        for c in prep.channels:
+            m = prep.mask[c]
+            q = quantisation_step(prep.y[c][m])
+            if not q or prep.label not in predictions or c not in predictions[prep.label]:
+                continue
+            resid = predictions[prep.label][c][1][m] - prep.y[c][m]
+            var = float(np.var(resid))
+            share = (q * q / 12.0) / var if var > 0 else np.inf
+            if share >= QUANTISED_SHARE:
+                quantised.append({"run": prep.label, "channel": c, "step": q, "rounding_share": round(float(share), 4)})
+    if quantised:
+        worst = max(quantised, key=lambda x: x["rounding_share"])
+        warnings.append(f"{len(quantised)} channel(s) are quantised coarsely against their residuals (worst {worst['channel']} "
+                        f"of {worst['run']}: steps of {worst['step']:.3g}, {100 * worst['rounding_share']:.0f} % of its "
+                        "residual variance); their rounding errors are correlated in time and carried by the lag window.")
+    report = {
+        "method": "Newey-West sandwich (Bartlett weights; per channel lag window max(Newey-West 1994, Andrews 1991 AR(1)))",
+        "effective_samples": round(float(diagnostics.get("effective_n", 0.0)), 1),
+        "undetermined": list(diagnostics.get("undetermined", [])),
+        "grid_rate_hz": problem.grid_rate,
+        "channels": channels,
+        "quantised_channels": quantised,
+    }
+    return report, warnings
