@@ -31,6 +31,15 @@ The problems
    nine offsets, from 0.05 and 9.0.  Wall time of ``calibrate`` including compilation
    (target < 5 min), and without (the same fit again on the warm cache).
 
+3. **Long records** (issue 23; ``--long``, problem 3 only, merged into the JSON under
+   ``long_records``): the 30 s WR3 run of the issue (truth diagonal ropes 100 N/m, surge damping
+   3.0; fit the damping and both rope stiffnesses), an irregular-wave run (WIRR2, 20 s, four
+   parameters) and a steep regular run whose ropes snatch (WR10, 20 s, three parameters), each
+   fitted from the model's defaults and from the truth: wall time, simulation-equivalents,
+   iterations, the stopping criterion, the final loss against the truth-started fit's and the
+   parameter gaps in standard errors.  ``--label before --root DIR`` runs the same with the
+   fpvjax of another checkout (the code before the change), ``--cases`` picks some.
+
 Prints a table and writes ``benchmarks/results/calibration.json`` (``--quick``:
 ``/tmp/calibration_quick.json``).  Load averages are recorded (the CPU may be shared).
 """
@@ -51,7 +60,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _machine import code_info, loadavg, machine_info as _machine_info  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
+_CODE = Path(sys.argv[sys.argv.index("--root") + 1]).resolve() if "--root" in sys.argv[:-1] else ROOT
+sys.path.insert(0, str(_CODE))
 
 import fpvjax  # noqa: E402,F401  (float64)
 from fpvjax.calibrate import CalibrationProblem, calibrate, synthesize  # noqa: E402
@@ -64,7 +74,17 @@ START = {"damping.quadratic.surge": 8.0, "ropes.straight.stiffness": 400.0, "rop
 JOINT_FIT = ["damping.quadratic.surge", "damping.linear.surge"]
 JOINT_TRUTH = {"damping.quadratic.surge": 3.2, "damping.linear.surge": 0.02}
 JOINT_START = {"damping.quadratic.surge": 9.0, "damping.linear.surge": 0.05}
-TARGETS = {"nelder_mead_over_gradient_min": 10.0, "joint_fit_wall_s_max": 300.0}
+TARGETS = {"nelder_mead_over_gradient_min": 10.0, "joint_fit_wall_s_max": 300.0, "long_wr3_30s_wall_s_max": 90.0}
+LONG = {
+    "wr3-30s": {"case": "WR3", "duration": 30.0, "seed": 3, "truth": {"ropes.diagonal.stiffness": 100.0, "damping.quadratic.surge": 3.0},
+                "fit": ["damping.quadratic.surge", "ropes.diagonal.stiffness", "ropes.straight.stiffness"],
+                "nominal": {"ropes.straight.stiffness": 183.0}},
+    "irregular-20s": {"case": "WIRR2", "duration": 20.0, "seed": 4, "truth": {**TRUTH, "damping.quadratic.surge": 3.5},
+                      "fit": FOUR, "nominal": {}},
+    "snatch-20s": {"case": "WR10", "duration": 20.0, "seed": 5,
+                   "truth": {"damping.quadratic.surge": 0.1, "ropes.straight.stiffness": 160.0, "ropes.diagonal.stiffness": 115.0},
+                   "fit": FOUR[:3], "nominal": {}},
+}
 
 
 def machine() -> dict:
@@ -207,6 +227,55 @@ def bench_joint(args, log) -> dict:
     return out
 
 
+def bench_long(names, log) -> dict:
+    """Problem 3 (module doc): per case the fits from the defaults and from the truth."""
+    from fpvjax.calibrate import DEFAULT_TENSION_RESOLUTION
+
+    out = {}
+    for name in names:
+        spec = LONG[name]
+        run = synthesize(spec["case"], params=spec["truth"], duration=spec["duration"], seed=spec["seed"],
+                         tension_resolution=DEFAULT_TENSION_RESOLUTION)
+        truth = {**spec["nominal"], **spec["truth"]}
+        entry = {"case": spec["case"], "duration_s": spec["duration"], "fit": spec["fit"], "truth": truth}
+        for label, initial in (("from_defaults", None), ("from_truth", {k: truth[k] for k in spec["fit"]})):
+            t0, load = time.perf_counter(), loadavg()
+            result = calibrate(run, spec["fit"], initial=initial)
+            entry[label] = {"wall_s": time.perf_counter() - t0, "loadavg_before": load, "iterations": result.iterations,
+                            "simulations": result.n_simulations, "n_jacobian": result.n_jacobian, "n_forward": result.n_forward,
+                            "loss_final": result.loss_final, "converged": result.converged, "stop_reason": result.stop_reason,
+                            "criterion": getattr(result, "criterion", None), "step_se": getattr(result, "step_se", None),
+                            "parameters": result.parameters, "std_errors": result.std_errors}
+            log(f"  {name} {label}: {entry[label]['wall_s']:.1f} s, {result.iterations} iterations, "
+                f"{result.n_simulations:.1f} simulation-equivalents, loss {result.loss_final:.8g} ({result.stop_reason})")
+        d, t = entry["from_defaults"], entry["from_truth"]
+        entry["loss_excess_relative"] = (d["loss_final"] - t["loss_final"]) / t["loss_final"]
+        entry["gap_in_std_errors"] = {k: abs(d["parameters"][k] - t["parameters"][k]) / t["std_errors"][k] for k in spec["fit"]}
+        entry["truth_error_in_std_errors"] = {k: abs(d["parameters"][k] - truth[k]) / d["std_errors"][k] for k in spec["fit"]}
+        out[name] = entry
+    return out
+
+
+def main_long(args, log) -> int:
+    out_path = args.out or ROOT / "benchmarks" / "results" / "calibration.json"
+    res = json.loads(out_path.read_text()) if out_path.exists() else {}
+    names = args.cases.split(",") if args.cases else list(LONG)
+    log(f"3. long records ({args.label}: fpvjax from {_CODE}), load average {loadavg()}")
+    block = res.setdefault("long_records", {})
+    block[args.label] = {"code": code_info(), "machine": machine(), "cases": {**block.get(args.label, {}).get("cases", {}),
+                                                                             **bench_long(names, log)}}
+    log("\n| case | run | from defaults: wall / simulations / iterations | loss over truth-started | largest gap [SE] |")
+    log("| --- | --- | --- | --- | --- |")
+    for name, e in block[args.label]["cases"].items():
+        d = e["from_defaults"]
+        log(f"| {name} | {args.label} | {d['wall_s']:.0f} s / {d['simulations']:.0f} / {d['iterations']} | "
+            f"{e['loss_excess_relative']:+.2e} | {max(e['gap_in_std_errors'].values()):.2f} |")
+    out_path.parent.mkdir(parents=True, exist_ok=True)
+    out_path.write_text(json.dumps(res, indent=1, default=float) + "\n")
+    log(f"wrote {out_path}")
+    return 0
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--quick", action="store_true", help="smoke run: two parameters, three joint cases, JSON to /tmp")
@@ -215,7 +284,13 @@ def main(argv=None) -> int:
     ap.add_argument("--nm-maxfev", type=int, default=None, help="Nelder-Mead evaluation limit (default 1500; quick 300)")
     ap.add_argument("--repeats", type=int, default=3, help="extra timings of forward and Jacobian for the cost ratio")
     ap.add_argument("--out", type=Path, default=None)
+    ap.add_argument("--long", action="store_true", help="problem 3 only (long records), merged into the JSON")
+    ap.add_argument("--cases", help=f"with --long: comma-separated cases of {sorted(LONG)} (default all)")
+    ap.add_argument("--label", default="after", help="with --long: the entry to write (after, before)")
+    ap.add_argument("--root", type=Path, default=None, help="with --long: import fpvjax from this checkout")
     args = ap.parse_args(argv)
+    if args.long:
+        return main_long(args, lambda msg: print(msg, flush=True))
     args.joint_duration = args.joint_duration or (6.0 if args.quick else 15.0)
     args.nm_maxfev = args.nm_maxfev or (300 if args.quick else 1500)
     out_path = args.out or (Path("/tmp/calibration_quick.json") if args.quick else ROOT / "benchmarks" / "results" / "calibration.json")
