@@ -102,6 +102,11 @@ def _result(problem, outcome, method, wall) -> CalibrationResult:
         p = x.size
         cov, corr, cond = np.full((p, p), np.nan), np.full((p, p), np.nan), math.nan
         warnings = ["no Jacobian at the optimum (the simulation failed there): no standard errors."]
+    if outcome.criterion == "precision" and outcome.step_se > 1.0:
+        warnings.append(f"the fit is limited by the simulation's precision, not the data's noise: no step lowers the loss "
+                        f"although the Gauss-Newton step is {outcome.step_se:.3g} standard errors, so the standard errors "
+                        "understate the uncertainty. Suggested solution: tighten the solver tolerances "
+                        "(settings=SolverSettings(rtol=..., atol=...)).")
     if not outcome.converged:
         warnings.append(f"the fit did not converge ({outcome.reason}): the values and standard errors are those of where it "
                         "stopped.")

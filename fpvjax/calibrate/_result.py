@@ -29,7 +29,8 @@ class CalibrationResult:
             and the counts of forwards, Jacobians and gradients, cumulative).
         iterations: accepted iterations; converged, stop_reason: how it ended; criterion: the stopping rule that
             ended it (``"standard-errors"``: the Gauss-Newton step below ``step_tolerance`` standard errors;
-            ``"stalled"``, ``"max-iterations"``, ``"exact"``, or the gradient methods' rules).
+            ``"precision"``: no decrease along the exact Gauss-Newton step at any length; ``"max-iterations"``,
+            ``"exact"``, or the gradient methods' rules).
         step_se: the Gauss-Newton step still on offer at the end, its largest entry in white-noise standard
             errors; relative_offset: its length against the noise (Bates & Watts 1981); stalls: stall remedies
             applied (:mod:`fpvjax.fit._lm`).

@@ -10,7 +10,7 @@ extension on.  Broyden's forward-only trials are off here: a discovery evaluatio
 computes the full sensitivity (:meth:`~._problem.DiscoveryProblem.sensitivity`), so a
 forward costs what a Jacobian does and an updated Jacobian would only be a worse one.
 Standard errors come from calibration's Gauss-Newton sandwich (:func:`fpvjax.fit.covariance`,
-one noise variance per run and channel).  Every Jacobian is the full one (all
+per run and channel, with its lag window for time-correlated residuals).  Every Jacobian is the full one (all
 candidates' columns), so the last one of a fit is the screening matrix of the next step.
 
 Held-out error: each held-out run keeps the model's parameters but gets its own time
@@ -199,7 +199,8 @@ def finish(problem, x, active, r, jac, iterations: int = 0, runs=None) -> Fit:
     blocks = np.concatenate([problem.block_id[k] for k in runs])
     names = [problem.names[i] if i < problem.n_params else f"time_offset[{problem.labels[i - problem.n_params]}]"
              for i in active]
-    cov, _, warnings, _ = covariance(jac[:, active], r, blocks, names)
+    # every row is a time series (run, channel, time order): Newey-West lags per channel, as calibration does
+    cov, _, warnings, _ = covariance(jac[:, active], r, blocks, names, lagged=np.ones(r.size, bool))
     se = np.sqrt(np.abs(np.diag(cov)))
     model_idx = [i for i in active if i < problem.n_params]
     values = problem.values(x, [problem.names[i] for i in model_idx])

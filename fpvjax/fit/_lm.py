@@ -57,8 +57,11 @@ Stall: when a damped step promises nothing measurable (predicted decrease below
 ``stall_steps`` accepted steps in a row each cover less than half the Gauss-Newton step
 (creeping along a valley), the optimiser refreshes the exact Jacobian and searches along
 the Gauss-Newton direction (steps 1, 2, 4, 8 x while they improve, else 1/2, 1/4, 1/8),
-then lowers the damping a hundredfold.  If that finds no decrease the fit stops as
-**stalled** (not converged), saying how many standard errors the remaining step is.
+then lowers the damping a hundredfold.  If nothing lowers the loss along the exact
+Gauss-Newton step at any of those lengths the loss is at its minimum to working precision:
+the fit stops with criterion ``"precision"`` and says how many standard errors the remaining
+step is (more than one: the simulation's numerical error, not the data's noise, limits the
+fit - a noise-free record, or solver tolerances too loose for the record's length).
 Other stops: ``max_iterations``; a loss below 1e-30 (an exact fit).  The outcome carries
 the criterion, the final step in standard errors and the relative offset.
 """
@@ -418,11 +421,12 @@ def levenberg_marquardt(problem, x0, *, max_iterations=30, step_tolerance=0.1, g
                          f"{stall_steps} steps each under half the Gauss-Newton step", report[1])
                 fractions.clear()
                 if not run.valley_search(it) and status != "accepted":
+                    # Nothing lowers the loss along the exact Gauss-Newton step at any length: the minimum to working
+                    # precision (a noise-free record, or numerical error of the simulation above the data's noise).
                     report = gauss_newton_report(state.jp, state.r)
-                    out.criterion = "stalled"
-                    out.reason = (f"stalled: no decrease found along the Gauss-Newton step, which is still {report[1]:.3g} "
-                                  "standard errors (the loss is not smooth at this scale). Suggested solution: tighten the "
-                                  "solver tolerances (settings=SolverSettings(rtol=...)) or fix a parameter.")
+                    out.converged, out.criterion = True, "precision"
+                    out.reason = (f"no decrease along the exact Gauss-Newton step at any length: the loss is at its minimum "
+                                  f"to working precision (the remaining step is {report[1]:.3g} standard errors)")
                     break
             out.iterations = it
             out.history.append(history_entry(it, state.loss, state.x, evaluate.counts))
