@@ -14,6 +14,7 @@ import dataclasses
 
 import numpy as np
 
+from .._text import plain_text
 from ._stats import _as_time, _same_length
 
 
@@ -129,7 +130,7 @@ def detect_snatch(t, tension, *, static_tension=None, slack_fraction: float = 0.
         retension_fraction = slack_fraction
     if not 0.0 < slack_fraction <= retension_fraction:
         raise ValueError(
-            f"need 0 < slack_fraction <= retension_fraction, got {slack_fraction!r} and {retension_fraction!r}."
+            f"need 0 < slack_fraction <= retension_fraction, got {plain_text(slack_fraction)} and {plain_text(retension_fraction)}."
         )
     if static_tension is None:
         statics = np.median(columns, axis=0)
@@ -144,7 +145,7 @@ def detect_snatch(t, tension, *, static_tension=None, slack_fraction: float = 0.
             )
     if np.any(~np.isfinite(statics) | (statics <= 0.0)):
         raise ValueError(
-            f"static tension must be positive, got {statics}. Suggested solution: pass "
+            f"static tension must be positive, got {plain_text(statics)}. Suggested solution: pass "
             "static_tension= (e.g. the pretension) for a line that is slack most of the record."
         )
     events = []

@@ -13,6 +13,7 @@ import math
 
 import numpy as np
 
+from .._text import plain_text
 from ._harmonic import first_harmonic
 from ._snatch import detect_snatch, snatch_summary
 from ._stats import statistics
@@ -33,7 +34,7 @@ def channel_summary(t, x, *, window=None, period=None) -> dict:
     t, x = np.asarray(t, float), np.asarray(x, float)
     mask = np.ones(t.shape, bool) if window is None else (t >= window[0] - 1e-9) & (t <= window[1] + 1e-9)
     if not np.any(np.isfinite(x[mask])):
-        raise ValueError(f"the channel has no finite samples in the window {window}. Suggested solution: widen the window.")
+        raise ValueError(f"the channel has no finite samples in the window {plain_text(window)}. Suggested solution: widen the window.")
     st = statistics(x[mask])
     out = {k: st[k] for k in _KEYS}
     if period:

@@ -19,6 +19,8 @@ import dataclasses
 import math
 from dataclasses import dataclass, field
 
+from .._text import plain_text
+
 DOF_NAMES = ("surge", "sway", "heave", "roll", "pitch", "yaw")
 
 
@@ -29,12 +31,12 @@ class ArrayDefinitionError(ValueError):
 def _positive(value: float, where: str, unit: str) -> float:
     if not isinstance(value, (int, float)) or isinstance(value, bool) or not math.isfinite(value):
         raise ArrayDefinitionError(
-            f"{where} must be a finite number in {unit}, got {value!r}. "
+            f"{where} must be a finite number in {unit}, got {plain_text(value)}. "
             f"Suggested solution: give it as a plain number in {unit}."
         )
     if value <= 0.0:
         raise ArrayDefinitionError(
-            f"{where} must be positive, got {value!r} {unit}. "
+            f"{where} must be positive, got {plain_text(value)} {unit}. "
             f"Suggested solution: give a strictly positive value in {unit}."
         )
     return float(value)

@@ -31,6 +31,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from .._text import plain_text
 from ..array import DOF_NAMES, ArrayDefinition, default_array
 from ..cases import DECAY_DAMPING, LoadCase, load_case
 from ..io import Run
@@ -64,7 +65,7 @@ def offset_array(offset, n_bodies: int) -> np.ndarray:
             if dof not in DOF_NAMES:
                 raise SynthesisError(f"initial_offset: unknown DOF {dof!r}; use one of {DOF_NAMES}.")
             if not math.isfinite(float(value)):
-                raise SynthesisError(f"initial_offset[{dof!r}] must be finite, got {value!r}.")
+                raise SynthesisError(f"initial_offset[{dof!r}] must be finite, got {plain_text(value)}.")
             out[:, DOF_NAMES.index(dof)] = float(value)
         return out
     arr = np.asarray(offset, dtype=float)
@@ -96,7 +97,7 @@ def _check(name, value, *, positive=False, allow_none=False):
     ok = isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
     if not ok or (positive and value <= 0) or (not positive and value < 0):
         sign = "> 0" if positive else ">= 0"
-        raise SynthesisError(f"{name} must be a finite number {sign}, got {value!r}.")
+        raise SynthesisError(f"{name} must be a finite number {sign}, got {plain_text(value)}.")
 
 
 def synthesize(

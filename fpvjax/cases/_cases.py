@@ -23,6 +23,7 @@ import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
+from .._text import plain_text
 from ..analysis import froude_scale
 
 KINDS = ("regular", "irregular", "decay")
@@ -72,7 +73,7 @@ class LoadCase:
         for field in ("wave_height", "wave_period", "duration", "gamma", "quadratic_surge_damping"):
             value = getattr(self, field)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
-                raise CaseError(f"{where}: {field} must be a finite number >= 0, got {value!r}.")
+                raise CaseError(f"{where}: {field} must be a finite number >= 0, got {plain_text(value)}.")
         if self.kind != "decay" and (self.wave_height <= 0 or self.wave_period <= 0):
             raise CaseError(f"{where}: a {self.kind} case needs wave_height > 0 [m] and wave_period > 0 [s].")
         if self.duration == 0:

@@ -17,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .._text import plain_text
 from ..array import DOF_NAMES
 from ._convention import PHASE_CONVENTION
 
@@ -106,7 +107,7 @@ class HydroDatabase:
         bad = omega[(omega < lo * (1 - 1e-9)) | (omega > hi * (1 + 1e-9))]
         if bad.size:
             raise HydroDatabaseError(
-                f"period(s) {[round(2 * np.pi / w, 6) for w in bad]} s lie outside the hydrodynamic database's "
+                f"period(s) {plain_text(np.round(2 * np.pi / bad, 6))} s lie outside the hydrodynamic database's "
                 f"range {2 * np.pi / hi:.4g} s to {2 * np.pi / lo:.4g} s. Suggested solution: choose periods "
                 "in that range, or rebuild the database with a wider period grid."
             )

@@ -77,6 +77,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .._text import plain_text
+
 _CPT_DOFS = ("Surge", "Sway", "Heave", "Roll", "Pitch", "Yaw")
 _PER_WAVELENGTH = 8.0  # control-box quadrature: Gauss-Legendre nodes per wavelength (at least)
 _CHUNK = 1_500_000  # Green-function entries per evaluation block (memory bound)
@@ -134,7 +136,7 @@ def _sort_results(results, names, omegas, headings):
     missing = [iw for iw in range(len(omegas)) if any(r is None for r in rad[iw] + dif[iw])]
     if missing:
         raise ValueError(
-            f"No complete set of radiation and diffraction results at omega = {omegas[missing]} rad/s. "
+            f"No complete set of radiation and diffraction results at omega = {plain_text(np.asarray(omegas)[missing])} rad/s. "
             "Suggested solution: pass every result of solve_bodies(..., keep_details=True)."
         )
     return body, rad, dif

@@ -63,6 +63,7 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 
+from .._text import plain_text
 from ._catenary import solve_catenary
 from ._kinematics import safe_norm
 from ._smooth import smooth_positive, smooth_step, spring_tension, submerged_fraction
@@ -130,12 +131,12 @@ def make_line(*, segments: int, unstretched_length, ea, mass_per_length, weight_
                         ("diameter", diameter), ("smoothing", smoothing), ("spring_stiffness", spring_stiffness),
                         ("wire_length", wire_length)):
         if not float(value) > 0.0:
-            raise ValueError(f"{name} must be positive, got {value!r}. Suggested solution: give it in SI units, > 0.")
+            raise ValueError(f"{name} must be positive, got {plain_text(value)}. Suggested solution: give it in SI units, > 0.")
     for name, value in (("internal_damping", internal_damping), ("weight_per_length", weight_per_length),
                         ("cd_normal", cd_normal), ("cd_axial", cd_axial), ("ca_normal", ca_normal),
                         ("ca_axial", ca_axial), ("pretension", pretension)):
         if float(value) < 0.0:
-            raise ValueError(f"{name} must be >= 0, got {value!r}.")
+            raise ValueError(f"{name} must be >= 0, got {plain_text(value)}.")
     buoy = rho * g * jnp.pi * diameter**2 / 4.0 if buoyancy_per_length is None else buoyancy_per_length
     f = lambda x: jnp.asarray(x, dtype=float)  # noqa: E731
     return LumpedLine(

@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 
+from .._text import plain_text
 from ._common import as_pair, channel_display, channel_title, display, finish, new_figure
 
 #: Quantity -> (factor from SI per metre of wave amplitude, displayed RAO unit).
@@ -16,7 +17,7 @@ def _complex_curve(periods, rao, name: str):
     periods, rao = as_pair(periods, rao, f"{name} periods", f"{name} RAO")
     rao = rao.astype(complex)
     if np.any(~np.isfinite(periods)) or np.any(periods <= 0.0):
-        raise ValueError(f"{name} periods must be positive seconds, got {periods}.")
+        raise ValueError(f"{name} periods must be positive seconds, got {plain_text(periods)}.")
     order = np.argsort(periods, kind="stable")
     return periods[order], rao[order]
 

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import jax.numpy as jnp
 import numpy as np
 
+from .._text import plain_text
 from ..hydro import HydroDatabase, wavenumber
 from ..model._excitation import HarmonicLoad, SampledLoad
 from ..model._excitation import ramp as ramp_fn
@@ -93,7 +94,7 @@ def check_steepness(height: float, period: float, water_depth: float, g: float =
 def _check_positive(**kw):
     for k, v in kw.items():
         if not (np.isfinite(v) and v > 0):
-            raise WaveError(f"wave {k} must be a positive number, got {v!r}.")
+            raise WaveError(f"wave {k} must be a positive number, got {plain_text(v)}.")
 
 
 _DRIFT_DOFS = (0, 1, 5)  # the database's drift coefficients are surge, sway, yaw
