@@ -35,7 +35,11 @@ from .._text import plain_text
 from ..array import DOF_NAMES, ArrayDefinition, default_array
 from ..cases import DECAY_DAMPING, LoadCase, load_case
 from ..io import Run
-from ..model import DEFAULT_MOORING
+from ..hydro import load_database
+from ..model import DEFAULT_MOORING, model_parameters, set_parameters
+from ..sim import case_model, check_result, default_max_steps
+from ..sim import channels as simulated_channels
+from ..waves import wave_load
 
 #: Default load-cell resolution [N]: 0.1 mN (a 16-bit converter over +-3.3 N), a quarter of the
 #: smallest rope tension spread of the reference cases (0.4 mN in WR3): the rope records step
@@ -76,9 +80,7 @@ def offset_array(offset, n_bodies: int) -> np.ndarray:
 
 @eqx.filter_jit
 def _truth_channels(model, load, t_motion, t_tension, duration, q0):
-    from ..sim import channels
-
-    return channels(model, load, t_motion, t_tension, duration=duration, q0=q0)
+    return simulated_channels(model, load, t_motion, t_tension, duration=duration, q0=q0)
 
 
 def _sample_times(duration: float, rate: float) -> np.ndarray:
@@ -144,69 +146,22 @@ def synthesize(
         SynthesisError: bad numbers or a decay case without an offset.
         fpvjax.sim.SimulationError: the truth simulation failed.
     """
-    from ..hydro import load_database
-    from ..model import model_parameters, set_parameters
-    from ..sim import case_model, check_result, default_max_steps
-    from ..waves import wave_load
-
     case = load_case(case)
     array = array or default_array()
-    for name, value, positive in (("noise_frac", noise_frac, False), ("tension_resolution", tension_resolution, False),
-                                  ("motion_rate", motion_rate, True), ("tension_rate", tension_rate, True)):
-        _check(name, value, positive=positive)
-    _check("duration", duration, positive=True, allow_none=True)
-    if time_offset is not None and not (isinstance(time_offset, (int, float)) and math.isfinite(time_offset)):
-        raise SynthesisError(f"time_offset must be a finite number of seconds (or None for a random one), got {time_offset!r}.")
-    if not isinstance(seed, (int, np.integer)) or isinstance(seed, bool):
-        raise SynthesisError(f"seed must be an integer, got {seed!r}.")
-    if case.kind == "decay" and initial_offset is None:
-        raise SynthesisError(f"case {case.name!r} is a free decay: give initial_offset (e.g. {{'surge': 0.3}} for 300 mm).")
+    _check_arguments(case, noise_frac=noise_frac, tension_resolution=tension_resolution, motion_rate=motion_rate,
+                     tension_rate=tension_rate, duration=duration, time_offset=time_offset, seed=seed,
+                     initial_offset=initial_offset)
     duration = float(case.duration if duration is None else duration)
     rng = np.random.default_rng(int(seed))
-    offset = float(rng.uniform(-MAX_RANDOM_OFFSET, MAX_RANDOM_OFFSET)) if time_offset is None else float(time_offset)
-    if abs(offset) >= 0.5 * duration:
-        raise SynthesisError(f"time_offset {offset} s is not small against the record ({duration} s).")
-
+    offset = _response_lag(rng, time_offset, duration)
     values = {**case.parameters(), **(params or {})}
-    if model is None:
-        db = db if db is not None else load_database(array)
-        model, db = case_model(array, case, params=params, db=db, mooring=mooring, extra_forces=tuple(effects))
-    else:
-        db = db if db is not None else (load_database(array) if case.is_wave else None)
-        model = set_parameters(model.with_forces(*effects) if effects else model, values)
+    model, db = _truth_model(case, array, params, values, model=model, effects=effects, db=db, mooring=mooring)
     q0 = offset_array(initial_offset, model.n_bodies)
-
-    t_motion, t_tension = _sample_times(duration, motion_rate), _sample_times(duration, tension_rate)
-    # Record sample t_k holds the response at t_k - offset; before the start the floats rest (or are
-    # held at the decay offset), which is the state at time 0: repeated save times 0 give exactly that.
-    sim_m, sim_t = np.maximum(t_motion - offset, 0.0), np.maximum(t_tension - offset, 0.0)
-    sim_duration = duration + _margin(offset)
-    load = wave_load(case.wave(), db, duration=sim_duration + 1.0) if case.is_wave else None
-    out, result = _truth_channels(model, load, jnp.asarray(sim_m), jnp.asarray(sim_t), sim_duration, jnp.asarray(q0))
-    out = {k: np.asarray(v) for k, v in out.items()}
-    check_result(result, max_steps=default_max_steps(sim_duration), values=out)
-
-    channels, channel_attrs = {}, {}
-    for name, x in out.items():
-        if name.startswith("body"):
-            channels[name] = (t_motion, x)
-    for name in sorted((n for n in out if n.endswith("_tension")), key=lambda n: (n[:4] != "line", int(n[4:-8]))):
-        channels[name] = (t_tension, out[name])
-    if load is not None:
-        channels["wave_elevation"] = (t_motion, np.asarray(jax.vmap(load.elevation)(jnp.asarray(t_motion))))
-        channel_attrs["wave_elevation"] = {"x": 0.0, "y": 0.0}
-
-    degraded = {}
-    for name, (t, x) in channels.items():
-        spread = float(np.std(x))
-        y = x + noise_frac * spread * rng.standard_normal(x.size) if noise_frac > 0 else x.copy()
-        if name.endswith("_tension") and tension_resolution > 0:
-            y = tension_resolution * np.round(y / tension_resolution)
-        degraded[name] = (t, y)
-
-    named = model_parameters(model)
+    channels, channel_attrs = _sampled_truth(model, case, db, q0, duration=duration, offset=offset,
+                                             motion_rate=motion_rate, tension_rate=tension_rate)
+    degraded = _degrade(channels, rng, noise_frac=noise_frac, tension_resolution=tension_resolution)
     truth = {
-        "parameters": {n: float(p.get(model)) for n, p in named.items()},
+        "parameters": {n: float(p.get(model)) for n, p in model_parameters(model).items()},
         "set_parameters": {k: float(v) for k, v in values.items()},
         "noise_frac": float(noise_frac),
         "seed": int(seed),
@@ -220,10 +175,88 @@ def synthesize(
         "n_bodies": int(model.n_bodies),
         "mooring": mooring,
     }
+    return Run(channels=degraded, attrs=_record_attrs(case, array, values, truth, duration, q0),
+               channel_attrs=channel_attrs)
+
+
+def _check_arguments(case: LoadCase, *, noise_frac, tension_resolution, motion_rate, tension_rate, duration, time_offset,
+                     seed, initial_offset) -> None:
+    """Stage 1: refuse bad numbers before anything is assembled or simulated."""
+    for name, value, positive in (("noise_frac", noise_frac, False), ("tension_resolution", tension_resolution, False),
+                                  ("motion_rate", motion_rate, True), ("tension_rate", tension_rate, True)):
+        _check(name, value, positive=positive)
+    _check("duration", duration, positive=True, allow_none=True)
+    if time_offset is not None and not (isinstance(time_offset, (int, float)) and math.isfinite(time_offset)):
+        raise SynthesisError("time_offset must be a finite number of seconds (or None for a random one), "
+                             f"got {plain_text(time_offset)}.")
+    if not isinstance(seed, (int, np.integer)) or isinstance(seed, bool):
+        raise SynthesisError(f"seed must be an integer, got {plain_text(seed)}.")
+    if case.kind == "decay" and initial_offset is None:
+        raise SynthesisError(f"case {case.name!r} is a free decay: give initial_offset (e.g. {{'surge': 0.3}} for 300 mm).")
+
+
+def _response_lag(rng, time_offset, duration: float) -> float:
+    """Stage 2: the lag [s] of the response channels behind the wave channel (drawn first from ``rng``)."""
+    offset = float(rng.uniform(-MAX_RANDOM_OFFSET, MAX_RANDOM_OFFSET)) if time_offset is None else float(time_offset)
+    if abs(offset) >= 0.5 * duration:
+        raise SynthesisError(f"time_offset {offset} s is not small against the record ({duration} s).")
+    return offset
+
+
+def _truth_model(case: LoadCase, array, params, values: dict, *, model, effects, db, mooring: str):
+    """Stage 3: (truth model with its hidden ``effects`` and parameter ``values``, database)."""
+    if model is None:
+        db = db if db is not None else load_database(array)
+        return case_model(array, case, params=params, db=db, mooring=mooring, extra_forces=tuple(effects))
+    db = db if db is not None else (load_database(array) if case.is_wave else None)
+    return set_parameters(model.with_forces(*effects) if effects else model, values), db
+
+
+def _sampled_truth(model, case: LoadCase, db, q0, *, duration: float, offset: float, motion_rate: float,
+                   tension_rate: float) -> tuple[dict, dict]:
+    """Stage 4: the truth simulated and sampled on the record's clocks: (channels, channel attributes).
+
+    Record sample t_k holds the response at t_k - offset; before the start the floats rest (or are
+    held at the decay offset), which is the state at time 0: repeated save times 0 give exactly that.
+    """
+    t_motion, t_tension = _sample_times(duration, motion_rate), _sample_times(duration, tension_rate)
+    sim_m, sim_t = np.maximum(t_motion - offset, 0.0), np.maximum(t_tension - offset, 0.0)
+    sim_duration = duration + _margin(offset)
+    load = wave_load(case.wave(), db, duration=sim_duration + 1.0) if case.is_wave else None
+    out, result = _truth_channels(model, load, jnp.asarray(sim_m), jnp.asarray(sim_t), sim_duration, jnp.asarray(q0))
+    out = {k: np.asarray(v) for k, v in out.items()}
+    check_result(result, max_steps=default_max_steps(sim_duration), values=out)
+    channels, channel_attrs = {}, {}
+    for name, x in out.items():
+        if name.startswith("body"):
+            channels[name] = (t_motion, x)
+    for name in sorted((n for n in out if n.endswith("_tension")), key=lambda n: (n[:4] != "line", int(n[4:-8]))):
+        channels[name] = (t_tension, out[name])
+    if load is not None:
+        channels["wave_elevation"] = (t_motion, np.asarray(jax.vmap(load.elevation)(jnp.asarray(t_motion))))
+        channel_attrs["wave_elevation"] = {"x": 0.0, "y": 0.0}
+    return channels, channel_attrs
+
+
+def _degrade(channels: dict, rng, *, noise_frac: float, tension_resolution: float) -> dict:
+    """Stage 5: sensor noise (``noise_frac`` of each channel's spread, from ``rng``), then load-cell steps."""
+    degraded = {}
+    for name, (t, x) in channels.items():
+        spread = float(np.std(x))
+        y = x + noise_frac * spread * rng.standard_normal(x.size) if noise_frac > 0 else x.copy()
+        if name.endswith("_tension") and tension_resolution > 0:
+            y = tension_resolution * np.round(y / tension_resolution)
+        degraded[name] = (t, y)
+    return degraded
+
+
+def _record_attrs(case: LoadCase, array, values: dict, truth: dict, duration: float, q0) -> dict:
+    """Stage 6: the run's attributes: case, wave, a readable ``source`` line and the ``truth``."""
     set_text = ", ".join(f"{k} = {v:.6g}" for k, v in values.items()) or "defaults"
     source = (f"synthetic: fpvjax synthesize of {case.name} on {array.name} ({set_text}; elements "
-              f"{', '.join(truth['force_elements']) or 'none'}); noise {noise_frac:g} of spread, seed {seed}, "
-              f"response lag {offset:.6g} s, tension resolution {tension_resolution:g} N")
+              f"{', '.join(truth['force_elements']) or 'none'}); noise {truth['noise_frac']:g} of spread, "
+              f"seed {truth['seed']}, response lag {truth['time_offset_s']:.6g} s, tension resolution "
+              f"{truth['tension_resolution_N']:g} N")
     attrs = {"case": case.name, "kind": case.kind, "scale": 1.0, "array": array.name, "duration_s": duration,
              "source": source, "truth": truth}
     if case.is_wave:
@@ -231,4 +264,4 @@ def synthesize(
     if case.kind == "decay":
         # The experimenter knows the release offset; it is part of the record, not only of the truth.
         attrs["initial_offset"] = q0.tolist()
-    return Run(channels=degraded, attrs=attrs, channel_attrs=channel_attrs)
+    return attrs
