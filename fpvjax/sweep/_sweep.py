@@ -26,6 +26,7 @@ import time
 import jax
 import numpy as np
 
+from .._text import plain_text
 from ..cases import LoadCase, load_case
 from ..model import DEFAULT_MOORING
 from ._execute import SweepJob, finish_chunk, launch_chunk, prepare
@@ -100,11 +101,11 @@ def _check_members(model, plan):
 def _chunk_plan(job, n_devices, chunk_size, memory_budget_bytes, one_load):
     if chunk_size is not None:
         if not (isinstance(chunk_size, (int, np.integer)) and chunk_size >= 1):
-            raise ValueError(f"chunk_size must be a whole number >= 1, got {chunk_size!r}.")
+            raise ValueError(f"chunk_size must be a whole number >= 1, got {plain_text(chunk_size)}.")
         return min(int(chunk_size), padded(job.n_members, n_devices)), None
     budget = DEFAULT_MEMORY_BUDGET if memory_budget_bytes is None else memory_budget_bytes
     if not (isinstance(budget, (int, float, np.integer, np.floating)) and budget > 0):
-        raise ValueError(f"memory_budget_bytes must be a positive number of bytes, got {memory_budget_bytes!r}.")
+        raise ValueError(f"memory_budget_bytes must be a positive number of bytes, got {plain_text(memory_budget_bytes)}.")
     per_member = member_bytes_estimate(job.model, one_load, job.t_motion, job.t_tension, job.config)
     fits = int(budget // per_member) * n_devices
     if fits < n_devices:
@@ -155,8 +156,30 @@ def sweep(model_or_case, values: dict, *, mode: str = "grid", case=None, duratio
         ValueError: bad names, values, options; SimulationError: a member failed (with advice).
     """
     from ..model import model_parameters
-    from ..sim import SolverSettings, default_max_steps
 
+    _check_options(executor, steps, devices)
+    model, case, db = _model_and_case(model_or_case, case, array, db, params, mooring)
+    plan = make_plan(values, mode=mode, parameters=model_parameters(model), case=case)
+    duration = _sweep_duration(duration, case, plan)
+    _check_members(model, plan)
+    job, one_load = _make_job(model, plan, case, db, duration, settings=settings, max_steps=max_steps,
+                              rope_lengths=rope_lengths, steps=steps, q0=q0, v0=v0, keep_series=keep_series)
+    t_start = time.perf_counter()
+    results, chunk, budget, measured, device_names = _execute(job, one_load, executor=executor, devices=devices,
+                                                              client=client, chunk_size=chunk_size,
+                                                              memory_budget_bytes=memory_budget_bytes, progress=progress)
+    wall = time.perf_counter() - t_start
+    summaries = [s for r in results for s in r.summaries]
+    series = [s for r in results for s in r.series] if keep_series else None
+    fixed = {**(case.parameters() if (case is not None and isinstance(model_or_case, (str, LoadCase))) else {}),
+             **{k: float(v) for k, v in (params or {}).items()}}
+    attrs = _sweep_attrs(job, case, results, one_load, chunk=chunk, budget=budget, measured=measured, wall=wall,
+                         executor=executor, device_names=device_names, steps=steps, fixed=fixed)
+    return build_dataset(plan, summaries, series=series, t_motion=job.t_motion, t_tension=job.t_tension, attrs=attrs)
+
+
+def _check_options(executor: str, steps: str, devices) -> None:
+    """Stage 1: refuse unknown executors and step modes before any model is built."""
     if executor not in EXECUTORS:
         raise ValueError(f"executor must be one of {EXECUTORS}, got {executor!r}.")
     if steps not in STEP_MODES:
@@ -164,8 +187,10 @@ def sweep(model_or_case, values: dict, *, mode: str = "grid", case=None, duratio
                          "throughput, 'independent' for results that do not depend on the chunking.")
     if executor == "dask" and devices is not None:
         raise ValueError("devices= applies to executor='local'; Dask workers use their own devices.")
-    model, case, db = _model_and_case(model_or_case, case, array, db, params, mooring)
-    plan = make_plan(values, mode=mode, parameters=model_parameters(model), case=case)
+
+
+def _sweep_duration(duration, case, plan) -> float:
+    """Stage 2: the simulated time [s] (default the case's), at least one wave period of every member."""
     if duration is None:
         if case is None:
             raise ValueError("a sweep without a load case needs duration= [s].")
@@ -179,7 +204,14 @@ def sweep(model_or_case, values: dict, *, mode: str = "grid", case=None, duratio
             raise ValueError(f"duration {duration} s is shorter than the wave period {max(periods)} s: the statistics "
                              "need at least one wave period. Suggested solution: simulate at least one wave period "
                              "(the case's default is 30).")
-    _check_members(model, plan)
+    return duration
+
+
+def _make_job(model, plan, case, db, duration: float, *, settings, max_steps, rope_lengths, steps, q0, v0,
+              keep_series) -> tuple[SweepJob, object]:
+    """Stage 3: the members' job (model, loads, parameter table, output clocks, solver) and one member's load."""
+    from ..sim import SolverSettings, default_max_steps
+
     settings = settings or SolverSettings()
     t_motion = np.arange(0.0, duration + 1e-12, 1.0 / MOTION_RATE)
     t_tension = np.arange(0.0, duration + 1e-12, 1.0 / TENSION_RATE)
@@ -194,38 +226,46 @@ def sweep(model_or_case, values: dict, *, mode: str = "grid", case=None, duratio
                    v0=None if v0 is None else np.asarray(v0, float), config=config, cases=cases,
                    body_names=tuple(model.body_names), keep_series=bool(keep_series))
     one_load = loads if load_index is None else jax.tree_util.tree_map(lambda x: x[0], loads)
-    t_start = time.perf_counter()
-    if executor == "local":
-        mesh = make_mesh(devices)
-        n_dev = mesh.size
-        chunk, budget = _chunk_plan(job, n_dev, chunk_size, memory_budget_bytes, one_load)
-        measured = None
-        for _ in range(6):  # shrink until the compiled chunk fits the budget
-            _, _, _, measured = prepare(job, 0, chunk, mesh)
-            if budget is None or measured is None or measured <= budget or chunk <= n_dev:
-                break
-            chunk = max(n_dev, int(chunk * budget / measured) // n_dev * n_dev)
-        if budget is not None and measured is not None and measured > budget:
-            raise ValueError(f"even a chunk of {chunk} member(s) needs {measured / 1e6:.3g} MB per device, over "
-                             f"memory_budget_bytes = {budget / 1e6:.3g} MB. Suggested solution: raise the budget.")
-        results = _run_local(job, chunk, devices, progress)
-        device_names = [str(d) for d in mesh.devices.ravel()]
-    else:
+    return job, one_load
+
+
+def _execute(job, one_load, *, executor, devices, client, chunk_size, memory_budget_bytes, progress):
+    """Stage 4: run every chunk, locally (sharded over ``devices``) or on Dask:
+    (chunk results, chunk size, memory budget, measured chunk memory, device names)."""
+    if executor != "local":
         from ._dask import run_on_dask
 
         chunk, budget = _chunk_plan(job, 1, chunk_size, memory_budget_bytes, one_load)
         results, device_names = run_on_dask(job, chunk, client, progress)
-        measured = None
-    wall = time.perf_counter() - t_start
-    summaries = [s for r in results for s in r.summaries]
-    series = [s for r in results for s in r.series] if keep_series else None
+        return results, chunk, budget, None, device_names
+    mesh = make_mesh(devices)
+    n_dev = mesh.size
+    chunk, budget = _chunk_plan(job, n_dev, chunk_size, memory_budget_bytes, one_load)
+    measured = None
+    for _ in range(6):  # shrink until the compiled chunk fits the budget
+        _, _, _, measured = prepare(job, 0, chunk, mesh)
+        if budget is None or measured is None or measured <= budget or chunk <= n_dev:
+            break
+        chunk = max(n_dev, int(chunk * budget / measured) // n_dev * n_dev)
+    if budget is not None and measured is not None and measured > budget:
+        raise ValueError(f"even a chunk of {chunk} member(s) needs {measured / 1e6:.3g} MB per device, over "
+                         f"memory_budget_bytes = {budget / 1e6:.3g} MB. Suggested solution: raise the budget.")
+    results = _run_local(job, chunk, devices, progress)
+    return results, chunk, budget, measured, [str(d) for d in mesh.devices.ravel()]
+
+
+def _sweep_attrs(job, case, results, one_load, *, chunk, budget, measured, wall, executor, device_names, steps,
+                 fixed) -> dict:
+    """Stage 5: the dataset's attributes: case, clocks, chunking, memory, wall time, solver, fixed parameters."""
+    model, config, settings = job.model, job.config, job.config.settings
+    duration = config.duration
     peaks = [r.peak_bytes for r in results if r.peak_bytes is not None]
     device_peaks = [r.device_peak_bytes for r in results if r.device_peak_bytes is not None]
-    attrs = {
+    return {
         "case": case.name if case is not None else "none",
         "kind": case.kind if case is not None else "calm",
         "duration_s": duration,
-        "steady_window_s": list(case.steady_window(float(t_motion[-1]))) if case is not None else [0.0, duration],
+        "steady_window_s": list(case.steady_window(float(job.t_motion[-1]))) if case is not None else [0.0, duration],
         "chunk_size": int(chunk),
         "n_chunks": len(results),
         "executor": executor,
@@ -233,15 +273,13 @@ def sweep(model_or_case, values: dict, *, mode: str = "grid", case=None, duratio
         "memory_budget_bytes": budget,
         "chunk_peak_bytes": int(max(peaks)) if peaks else measured,
         "device_peak_bytes": int(max(device_peaks)) if device_peaks else None,
-        "member_bytes_estimate": int(member_bytes_estimate(model, one_load, t_motion, t_tension, config)),
+        "member_bytes_estimate": int(member_bytes_estimate(model, one_load, job.t_motion, job.t_tension, config)),
         "wall_s": wall,
         "rope_kinds": {n: k for e in model.forces if hasattr(e, "rope_kind") for n, k in zip(e.rope_names, e.rope_kind)},
         "solver": {"solver": settings.solver, "rtol": settings.rtol, "atol": settings.atol, "max_steps": config.max_steps,
                    "steps": steps},
-        "fixed_parameters": {**(case.parameters() if (case is not None and isinstance(model_or_case, (str, LoadCase))) else {}),
-                             **{k: float(v) for k, v in (params or {}).items()}},
+        "fixed_parameters": fixed,
     }
-    return build_dataset(plan, summaries, series=series, t_motion=t_motion, t_tension=t_tension, attrs=attrs)
 
 
 def _run_local(job, chunk, devices, progress):
