@@ -49,8 +49,7 @@ def _mooring_defaults():
     from fpvjax.calibrate._problem import CalibrationProblem
     from fpvjax.discover._library import truth_model
     from fpvjax.sim import run_case
-    from fpvjax.sweep import sweep
-    from fpvjax.sweep import sensitivity
+    from fpvjax.sweep import sensitivity, sweep
 
     for f in (assemble, force_elements, case_model, run_case, synthesize, CalibrationProblem.__init__, truth_model,
               sweep, sensitivity):

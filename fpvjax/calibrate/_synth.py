@@ -34,8 +34,8 @@ import numpy as np
 from .._text import plain_text
 from ..array import DOF_NAMES, ArrayDefinition, default_array
 from ..cases import DECAY_DAMPING, LoadCase, load_case
-from ..io import Run
 from ..hydro import load_database
+from ..io import Run
 from ..model import DEFAULT_MOORING, model_parameters, set_parameters
 from ..sim import case_model, check_result, default_max_steps
 from ..sim import channels as simulated_channels

@@ -42,8 +42,8 @@ def _model(args):
 
 
 def run_statics(args):
-    from ..sim import static_equilibrium
     from ..model._model import with_element_states
+    from ..sim import static_equilibrium
 
     array, model, _ = _model(args)
     if not model.forces:

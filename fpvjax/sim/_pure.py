@@ -11,7 +11,6 @@ cannot raise per member; :func:`check_result` turns codes into errors on the hos
 from __future__ import annotations
 
 import diffrax
-import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np

@@ -33,7 +33,6 @@ import numpy as np
 
 from ..model import DEFAULT_MOORING
 
-
 SMOOTH = ("mean", "std", "rms", "amplitude", "softmax", "softmin")
 NONSMOOTH = ("max", "min")
 
