@@ -42,6 +42,8 @@ def test_extra_forces_add_their_force_exactly(db, array):
 def test_unknown_mooring_model_is_refused_with_the_choices(array):
     with pytest.raises(ValueError, match=r"mooring = 'elastic' is unknown\. Suggested solution: use one of"):
         force_elements(array, mooring="elastic")
+    with pytest.raises(ValueError, match=r"mooring = 'lumpy' is unknown"):  # even where no default lines are built
+        assemble(array, None, forces=(), mooring="lumpy")
 
 
 def _mooring_defaults():

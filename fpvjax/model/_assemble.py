@@ -65,6 +65,11 @@ def _radiation_module(fit: RadiationFit) -> Radiation:
     return Radiation(pair_sigma=f64(sigma), pair_omega=f64(omega), real_poles=f64(real), b=f64(b), c=f64(c))
 
 
+def _check_mooring(mooring: str) -> None:
+    if mooring not in MOORING_MODELS:
+        raise ValueError(f"mooring = {mooring!r} is unknown. Suggested solution: use one of {MOORING_MODELS}.")
+
+
 def force_elements(array: ArrayDefinition, *, mooring: str = DEFAULT_MOORING) -> tuple:
     """The force elements ``array`` defines: its connecting ropes, then its mooring lines.
 
@@ -72,8 +77,7 @@ def force_elements(array: ArrayDefinition, *, mooring: str = DEFAULT_MOORING) ->
     ``"lumped"`` (lumped-mass lines), or ``"auto"`` (each line as its definition's
     ``model`` field says; quasi-static lines then carry their catenary sag).
     """
-    if mooring not in MOORING_MODELS:
-        raise ValueError(f"mooring = {mooring!r} is unknown. Suggested solution: use one of {MOORING_MODELS}.")
+    _check_mooring(mooring)
     elements = [ropes_from_array(array)] if array.ropes else []
     if array.mooring_lines:
         if mooring == "quasi-static":
@@ -121,6 +125,7 @@ def assemble(
     if radiation != "dense" and fit is not None:
         raise ValueError("fit= is a fit of the whole kernel, used by radiation='dense' only. "
                          "Suggested solution: drop fit=, or assemble with radiation='dense'.")
+    _check_mooring(mooring)
     array = array or default_array()
     forces = (force_elements(array, mooring=mooring) if forces is None else tuple(forces)) + tuple(extra_forces)
     db = db if db is not None else load_database(array)
