@@ -42,6 +42,8 @@ def test_extra_forces_add_their_force_exactly(db, array):
 def test_unknown_mooring_model_is_refused_with_the_choices(array):
     with pytest.raises(ValueError, match=r"mooring = 'elastic' is unknown\. Suggested solution: use one of"):
         force_elements(array, mooring="elastic")
+    with pytest.raises(ValueError, match=r"mooring = 'lumpy' is unknown"):  # even where no default lines are built
+        assemble(array, None, forces=(), mooring="lumpy")
 
 
 def _mooring_defaults():
@@ -49,8 +51,7 @@ def _mooring_defaults():
     from fpvjax.calibrate._problem import CalibrationProblem
     from fpvjax.discover._library import truth_model
     from fpvjax.sim import run_case
-    from fpvjax.sweep import sweep
-    from fpvjax.sweep import sensitivity
+    from fpvjax.sweep import sensitivity, sweep
 
     for f in (assemble, force_elements, case_model, run_case, synthesize, CalibrationProblem.__init__, truth_model,
               sweep, sensitivity):
