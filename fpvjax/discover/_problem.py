@@ -29,7 +29,7 @@ from ..sim import SolverSettings, check_result
 from ..sim import SimulationError
 from ._drive import case_drive
 from ._forward import build_kernel, kernel_sensitivity, residual_jacobian
-from ._library import effect_spec, make_effect
+from ._library import candidate_elements
 
 LOG = logging.getLogger("fpvjax.discover")
 FAMILIES = (("surge", "sway", "heave"), ("roll", "pitch", "yaw"), ("tension",))
@@ -75,6 +75,7 @@ class DiscoveryProblem:
         from ..array import default_array
         from ..calibrate._data import model_channel_names
         from ..hydro import load_database
+        from ..model import model_parameters
         from ..sim import case_model, force_elements
         from ..waves import wave_load
         from ._library import EFFECTS
@@ -85,16 +86,7 @@ class DiscoveryProblem:
         train, holdout = as_runs(train), (as_runs(holdout) if holdout else [])
         if candidates is None:
             candidates = list(EFFECTS)
-        self.candidates = []
-        elements = []
-        for name in candidates:
-            spec = effect_spec(name)
-            try:
-                elements.append(make_effect(spec.name, array))
-            except ValueError as err:
-                LOG.info("candidate %s left out: %s", spec.name, err)
-                continue
-            self.candidates.append(spec.name)
+        self.candidates, elements, owned = candidate_elements(candidates, array)
         elements += list(extra_effects)
         base, _ = case_model(array, None, db=db, forces=force_elements(array, mooring="quasi-static") + tuple(elements))
         self.base_model = base
@@ -105,13 +97,12 @@ class DiscoveryProblem:
         names = list(fit)
         self.candidate_index = {}
         effect_params = []
-        for name, e in zip(self.candidates, elements):
-            spec = effect_spec(name)
+        units = {n: p.unit for n, p in model_parameters(base).items()}
+        for name in self.candidates:
             idx = []
-            for p in e.parameters():
-                full = f"{e.name}.{p.name}"
+            for full, scale in owned[name]:
                 idx.append(len(names) + len(effect_params))
-                effect_params.append(FitParameter(full, p.unit, 0.0, "linear", scale=float(spec.scales[p.name])))
+                effect_params.append(FitParameter(full, units[full], 0.0, "linear", scale=scale))
             self.candidate_index[name] = tuple(idx)
         self.preps, self.is_train = [], []
         for (label, run), is_train in [(r, True) for r in train] + [(r, False) for r in holdout]:

@@ -82,6 +82,9 @@ def channels_from_states(model, t_tension, motion, tension, q_static) -> dict:
             return o
 
         out.update({k: v for k, v in jax.vmap(at)(jnp.asarray(t_tension), tension).items() if k.endswith("_tension")})
+    for e in model.forces:  # measurement models (a sensor's gain, offset, lag) rewrite what the channels record
+        if hasattr(e, "measure"):
+            out = e.measure(out, t_tension, motion, model)
     return out
 
 
