@@ -47,8 +47,11 @@ def neutral_value(param) -> float | None:
     return -param.initial / param.scale
 
 
-def eliminate(problem, current, held, err, effect: str, *, iterations: int, progress: bool = False):
+def eliminate(problem, current, held, err, effect: str, *, iterations: int = 6, progress: bool = False, refit=None):
     """Backward elimination after adding ``effect`` (module doc, step 5).
+
+    ``refit(active, x)`` -> a converged fit of entries ``active`` from ``x`` (default: the plain fit, fitted on once);
+    the workflow passes one that keeps the chosen effects inside their physical ranges.
 
     Returns (fit, held-out, error, [Drop, ...]) of the model with the dropped parameters pinned at zero (the inputs
     when nothing is dropped).
@@ -66,7 +69,8 @@ def eliminate(problem, current, held, err, effect: str, *, iterations: int, prog
         try:
             # Judged converged: the drag coefficient (say) the fudge term had held down needs more than one round
             # to take its place, and a half-finished trial would keep a term the data no longer need.
-            trial = fit_on(problem, fit(problem, active, x, max_iterations=iterations, progress=progress), iterations)
+            trial = (refit(active, x) if refit is not None else
+                     fit_on(problem, fit(problem, active, x, max_iterations=iterations, progress=progress), iterations))
             held_new = heldout(problem, trial.x) if held is not None else None
         except SimulationError:
             LOG.info("drop: the model without %s cannot be simulated; kept", name)

@@ -1,27 +1,36 @@
-r"""Beyond the library: a learned force inside the ODE, then a sparse regression of it onto the library.
+r"""Beyond the library: a learned force inside the ODE, then a sign-constrained sparse regression of it.
 
-When no library effect earns its parameters but the residual is not white, a small
-neural force term (a universal differential equation, Rackauckas et al. 2020) is added
-to the current model and trained *through the simulation* on the training runs:
+When the residual is still not white after the library, a small neural force term (a
+universal differential equation, Rackauckas et al. 2020) is added to the current model
+and trained *through the simulation* on the training runs:
 
-.. math:: F_i(t) = S \odot \mathrm{MLP}_\theta\bigl(q_i/q_s,\ \dot q_i/v_s,\ u_i(t)/u_s\bigr)
+.. math:: F_i(t) = S \odot \mathrm{MLP}_\theta\bigl((q_i - q_{i,0})/q_s,\ \dot q_i/v_s,\ u_i(t)/u_s,\ e_i\bigr)
 
-per float :math:`i`, in surge, heave and pitch, one network shared by all floats; inputs
-are the float's surge, heave and pitch displacement and velocity and the incident
-wave's particle velocity at its centre (horizontal and vertical), each over a typical
-size; :math:`S` scales the outputs to 1 mN and 10 uN m.  The last layer starts at zero,
-so the term starts exactly neutral.  Training: Adam (optax) on the calibration loss with
-reverse-mode gradients through diffrax (checkpointed adjoint); base parameters and time
-offsets stay at the current fit.
+per float :math:`i`, in all six DOFs, one network shared by all floats; inputs are the
+float's displacement from the *base model's* static equilibrium :math:`q_{i,0}` and its
+velocity (six each), the incident wave's particle velocity at its centre (three) and the
+float's one-hot index :math:`e_i` (a per-float bias input, so a steady load that differs
+between floats is learnable); :math:`S` scales the outputs to 1 mN and 10 uN m.  The last
+layer starts at zero, so the term starts exactly neutral.
 
-What it learned is then regressed, along the trained model's trajectories, onto the
-library (each candidate's force at its typical size) and onto generic state regressors
-per DOF (:math:`v|v|`, :math:`v`, :math:`x^3`, :math:`\tanh(v/v_0)`, a constant, the wave's
-:math:`u_x u_z`), by sequentially thresholded least squares (STLSQ, Brunton et al. 2016:
-columns normalised, terms below ``threshold`` of the target's norm dropped, refitted).
-If the library alone explains at least ``R2_NAMED`` of the learned force and one effect
-carries most of it, the report names that effect; otherwise it says honestly that the
-missing effect is not in the library and describes its signature.
+Why the reference matters: motion channels are recorded relative to the model's static
+equilibrium, which the learned force itself moves.  A steady heave force only sinks the
+floats and leaves every motion channel (and, for horizontal lines, every tension) unchanged,
+so the data cannot see it; with inputs relative to that moving equilibrium and Adam's
+per-parameter normalisation, which turns a vanishing gradient into full-size steps, the
+network drifted along this invisible direction into a large constant heave force, which the
+regression then read as water absorption (a constant heave weight) with a negative uptake.
+Inputs relative to the fixed base equilibrium and a small ridge penalty on the learned force
+(``ridge``: its mean square over the training trajectories, in units of :math:`S`) pin what
+the data cannot see at zero.
+
+Training: Adam (optax) behind gradient-norm clipping on the loss normalised by its
+starting value, reverse-mode gradients through diffrax (checkpointed adjoint); the last
+``validation`` fraction of every training record is held back and training stops when its
+loss has not improved for ``patience`` steps, keeping the best weights on it; a step that
+is not finite returns to the best weights at half the learning rate.  Base parameters and
+time offsets stay at the current fit.  What it learned is then named by
+:func:`fpvjax.discover._regress.name_force`.
 """
 
 from __future__ import annotations
@@ -29,7 +38,7 @@ from __future__ import annotations
 import logging
 import math
 import sys
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import equinox as eqx
 import jax
@@ -39,139 +48,152 @@ import numpy as np
 from ..model import ForceElement
 from ._drive import WaveDrive
 from ._forward import realised_model, residual
+from ._regress import DOF_WORDS, R2_NAMED, name_force, stlsq
+
+__all__ = ["LearnedForce", "LearnedResult", "learned_correction", "learned_force", "stlsq", "R2_NAMED"]
 
 LOG = logging.getLogger("fpvjax.discover")
-DOFS = (0, 2, 4)
-INPUT_SCALE = (5e-3, 1e-2, 0.05, 0.03, 0.06, 0.3, 0.1, 0.1)
-OUTPUT_SCALE = (1e-3, 1e-3, 1e-5)
-#: The library explains the learned force when its R^2 reaches this.
-R2_NAMED = 0.8
+DOFS = (0, 1, 2, 3, 4, 5)
+#: Typical sizes of the inputs: displacement (m, rad), velocity (m/s, rad/s), wave particle velocity (m/s).
+INPUT_SCALE = (5e-3, 5e-3, 5e-3, 0.03, 0.03, 0.03, 0.05, 0.05, 0.05, 0.3, 0.3, 0.3, 0.1, 0.1, 0.1)
+OUTPUT_SCALE = (1e-3, 1e-3, 1e-3, 1e-5, 1e-5, 1e-5)
 
 
 class LearnedForce(ForceElement):
-    """The neural force term (module doc).  Attributes: mlp; drive; input_scale (8,); output_scale (3,)."""
+    """The neural force term (module doc).
+
+    Attributes: mlp; q_ref (nb, 6) base static equilibrium [m, rad]; input_scale (15,); output_scale (6,); drive.
+    """
 
     mlp: eqx.nn.MLP
+    q_ref: jnp.ndarray
     input_scale: jnp.ndarray
     output_scale: jnp.ndarray
     drive: WaveDrive | None = None
 
     def features(self, t, q, v, model):
-        idx = jnp.array(DOFS)
-        if self.drive is not None:
-            u = self.drive.particle_velocity(t, model.n_bodies)[:, jnp.array([0, 2])]
-        else:
-            u = jnp.zeros((model.n_bodies, 2))
-        return jnp.concatenate([q[:, idx], v[:, idx], u], axis=1) / self.input_scale
+        nb = model.n_bodies
+        u = self.drive.particle_velocity(t, nb) if self.drive is not None else jnp.zeros((nb, 3))
+        x = jnp.concatenate([q - self.q_ref, v, u], axis=1) / self.input_scale
+        return jnp.concatenate([x, jnp.eye(nb)], axis=1)
+
+    def raw(self, t, q, v, model):
+        """The learned generalised force (nb, 6) [N, N m]."""
+        return jax.vmap(self.mlp)(self.features(t, q, v, model)) * self.output_scale
 
     def __call__(self, t, q, v, state, model):
-        f = jax.vmap(self.mlp)(self.features(t, q, v, model)) * self.output_scale
-        return jnp.zeros((model.n_bodies, 6)).at[:, jnp.array(DOFS)].set(f), None
+        return self.raw(t, q, v, model), None
 
 
-def learned_force(*, width: int = 16, depth: int = 2, seed: int = 0) -> LearnedForce:
-    """A neutral learned force (last layer zero)."""
-    mlp = eqx.nn.MLP(8, 3, width, depth, activation=jnp.tanh, key=jax.random.PRNGKey(seed))
+def learned_force(n_bodies: int = 6, q_ref=None, *, width: int = 16, depth: int = 2, seed: int = 0) -> LearnedForce:
+    """A neutral learned force (last layer zero) for ``n_bodies`` floats about the equilibrium ``q_ref``."""
+    mlp = eqx.nn.MLP(len(INPUT_SCALE) + n_bodies, 6, width, depth, activation=jnp.tanh, key=jax.random.PRNGKey(seed))
     last = mlp.layers[-1]
     mlp = eqx.tree_at(lambda m: (m.layers[-1].weight, m.layers[-1].bias), mlp,
                       (jnp.zeros_like(last.weight), jnp.zeros_like(last.bias)))
-    return LearnedForce(name="learned", mlp=mlp, input_scale=jnp.asarray(INPUT_SCALE), output_scale=jnp.asarray(OUTPUT_SCALE))
+    q_ref = jnp.zeros((n_bodies, 6)) if q_ref is None else jnp.asarray(q_ref)
+    return LearnedForce(name="learned", mlp=mlp, q_ref=q_ref, input_scale=jnp.asarray(INPUT_SCALE),
+                        output_scale=jnp.asarray(OUTPUT_SCALE))
 
 
 def _with_learned(u, kernel, learned, drive):
     return realised_model(u, kernel).with_forces(eqx.tree_at(lambda e: e.drive, learned, drive, is_leaf=lambda x: x is None))
 
 
-def _simulate(u, kernel, learned, drive):
-    from ..sim import channels
-
-    model = _with_learned(u, kernel, learned, drive)
-    grid = jnp.minimum(jnp.arange(kernel.grid_n) * kernel.grid_dt, kernel.duration)
-    out, result = channels(model, kernel.load, grid, grid, duration=kernel.duration, settings=kernel.settings, q0=kernel.q0)
-    return jnp.stack([out[c] for c in kernel.channels]), result
+def _grid(kernel):
+    return jnp.minimum(jnp.arange(kernel.grid_n) * kernel.grid_dt, kernel.duration)
 
 
 @eqx.filter_jit
-def _loss_and_grad(params, static, u, tau, kernel, drive):
+def _base_equilibrium(u, kernel):
+    from ..sim import static_state
+
+    return static_state(realised_model(u, kernel))[0]
+
+
+@eqx.filter_jit
+def _states(u, kernel, learned, drive):
+    """(grid simulation (C, G), result, states on the grid) of the model with the learned force."""
+    from ..sim._pure import channels_from_states, default_max_steps, solve, start_state
+
+    model = _with_learned(u, kernel, learned, drive)
+    y0, q_static = start_state(model, kernel.q0)
+    grid = _grid(kernel)
+    (ys,), result, _ = solve(model, kernel.load, y0, (grid,), kernel.duration, kernel.settings,
+                             default_max_steps(kernel.duration))
+    out = channels_from_states(model, grid, ys, ys, q_static)
+    return jnp.stack([out[c] for c in kernel.channels]), result, ys
+
+
+def _split_losses(r, kernel, t_split):
+    """(training part, validation part) of sum r^2: samples after ``t_split`` [s] are the validation part."""
+    row, train, val = 0, 0.0, 0.0
+    for s in range(len(kernel.streams)):
+        n = kernel.t[s].size
+        c = len(kernel.streams[s])
+        rr = r[row: row + n * c].reshape(c, n)
+        late = kernel.t[s] > t_split
+        train = train + jnp.sum(jnp.where(late[None], 0.0, rr * rr))
+        val = val + jnp.sum(jnp.where(late[None], rr * rr, 0.0))
+        row += n * c
+    return train, val
+
+
+@eqx.filter_jit
+def _loss_and_grad(params, static, u, tau, kernel, drive, t_split, ridge, norm):
     def loss(p):
-        sim, _ = _simulate(u, kernel, eqx.combine(p, static), drive)
-        r = residual(sim, tau, kernel)
-        return jnp.sum(r * r)
+        learned = eqx.combine(p, static)
+        sim, _, ys = _states(u, kernel, learned, drive)
+        train, val = _split_losses(residual(sim, tau, kernel), kernel, t_split)
+        model = _with_learned(u, kernel, learned, drive)
+        f = jax.vmap(lambda t, q, v: learned.raw(t, q, v, model))(_grid(kernel), ys.q, ys.v)
+        penalty = ridge * jnp.mean((f / learned.output_scale) ** 2)
+        return (train + penalty) / norm, (train, val)
 
-    return eqx.filter_value_and_grad(loss)(params)
+    (value, aux), grads = eqx.filter_value_and_grad(loss, has_aux=True)(params)
+    return value, aux, grads
 
 
-@eqx.filter_jit
-def _heldout_sim(u, kernel, learned, drive):
-    return _simulate(u, kernel, learned, drive)
-
-
-@eqx.filter_jit
 def _trajectory(u, kernel, learned, drive):
-    """States (q, v) on the grid of the model with the learned force, and the learned force there (G, nb, 3)."""
-    from ..sim import SolverSettings, solve, static_state
-    from ..sim._pure import default_max_steps, with_element_states
-
+    """Grid, states and the learned force (G, nb, 6) along the trained model's trajectory."""
+    sim, _, ys = _states(u, kernel, learned, drive)
     model = _with_learned(u, kernel, learned, drive)
-    q_static, elements, _ = static_state(model)
-    y0 = with_element_states(model.initial_state(q_static + kernel.q0), elements)
-    grid = jnp.minimum(jnp.arange(kernel.grid_n) * kernel.grid_dt, kernel.duration)
-    settings = kernel.settings or SolverSettings()
-    (ys,), _, _ = solve(model, kernel.load, y0, (grid,), kernel.duration, settings, default_max_steps(kernel.duration))
-    element = model.forces[-1]
-    force = jax.vmap(lambda t, q, v: element(t, q, v, None, model)[0][:, jnp.array(DOFS)])(grid, ys.q, ys.v)
-    return grid, ys.q, ys.v, q_static, force, model
+    grid = _grid(kernel)
+    force = jax.vmap(lambda t, q, v: learned.raw(t, q, v, model))(grid, ys.q, ys.v)
+    return grid, ys.q, ys.v, force, model
 
 
-def _regressors(problem, x, kernel, grid, q, v, q_static, model):
-    """Columns {label: (G, nb, 3)}: every candidate's force at its typical size, and generic terms per DOF."""
+def _columns(problem, kernel_index, grid, q, v, q_ref, model):
+    """Library columns {label: ((G, nb, 6), (lower, upper) coefficient range)} and generic {(kind, dof): (G, nb, 6)}."""
     from ..model import set_parameters
+    from ._library import admissible_range
 
-    cols = {}
+    library = {}
     for name in problem.candidates:
+        if name.startswith("sensor."):
+            continue  # a sensor artifact changes no force
         for i in problem.candidate_index[name]:
             p = problem.params[i]
             m = set_parameters(model, {p.name: p.scale})
             e = m.element(f"effect.{name}")
-            cols[f"{name} ({p.name.rsplit('.', 1)[1]} = {p.scale:g} {p.unit})"] = np.asarray(
-                jax.vmap(lambda t, qq, vv: e(t, qq, vv, None, m)[0][:, jnp.array(DOFS)])(grid, q, v))
-    dq = np.asarray(q - q_static[None])[:, :, list(DOFS)]
-    vv = np.asarray(v)[:, :, list(DOFS)]
-    drive = next((e.drive for e in model.forces if getattr(e, "drive", None) is not None), None)
-    uxuz = (np.asarray(jax.vmap(lambda t: drive.particle_velocity(t, model.n_bodies))(grid)) if drive is not None
-            else np.zeros(q.shape[:2] + (3,)))
-    generic = {"v|v|": vv * np.abs(vv), "v": vv, "x^3": dq**3, "tanh(v/v0)": np.tanh(vv / (0.1 * np.std(vv, axis=(0, 1)) + 1e-12)),
-               "constant": np.ones_like(vv), "u_x u_z": np.repeat((uxuz[:, :, 0] * uxuz[:, :, 2])[:, :, None], 3, axis=2)}
-    names = ("surge", "heave", "pitch")
-    for label, arr in generic.items():
-        for j, dof in enumerate(names):
+            col = np.asarray(jax.vmap(lambda t, qq, vv: e(t, qq, vv, None, m)[0])(grid, q, v))
+            lo, hi = admissible_range(p.name, problem.array)
+            library[f"{name} ({p.name.rsplit('.', 1)[1]} = {p.scale:g} {p.unit})"] = (col, (lo / p.scale, hi / p.scale))
+    dq = np.asarray(q - q_ref[None])
+    vv = np.asarray(v)
+    drive = problem.drives[kernel_index]
+    uu = (np.asarray(jax.vmap(lambda t: drive.particle_velocity(t, model.n_bodies))(grid)) if drive is not None
+          else np.zeros(q.shape[:2] + (3,)))
+    v0 = 0.1 * np.std(vv, axis=(0, 1)) + 1e-12
+    kinds = {"constant": np.ones_like(vv), "x": dq, "v": vv, "v|v|": vv * np.abs(vv), "x^3": dq**3,
+             "tanh(v/v0)": np.tanh(vv / v0), "u_x u_z": np.repeat((uu[:, :, 0] * uu[:, :, 2])[:, :, None], 6, axis=2)}
+    generic = {}
+    for kind, arr in kinds.items():
+        for j in range(6):
             col = np.zeros_like(arr)
             col[:, :, j] = arr[:, :, j]
-            cols[f"{label} ({dof})"] = col
-    return cols
-
-
-def stlsq(X, y, threshold: float = 0.05, iterations: int = 8):
-    """Sequentially thresholded least squares: coefficients (k,) with small terms zeroed (module doc)."""
-    norms = np.linalg.norm(X, axis=0)
-    live = norms > 0
-    coef = np.zeros(X.shape[1])
-    ynorm = max(float(np.linalg.norm(y)), 1e-300)
-    for _ in range(iterations):
-        if not live.any():
-            break
-        c = np.linalg.lstsq(X[:, live] / norms[live], y, rcond=None)[0] / norms[live]
-        coef[:] = 0.0
-        coef[live] = c
-        small = np.abs(coef) * norms < threshold * ynorm
-        if not (small & live).any():
-            break
-        live &= ~small
-    return coef
-
-
-def _r2(X, coef, y) -> float:
-    return 1.0 - float(np.sum((y - X @ coef) ** 2)) / max(float(np.sum((y - y.mean()) ** 2)), 1e-300)
+            generic[(kind, j)] = col
+    return library, generic
 
 
 @dataclass
@@ -179,93 +201,132 @@ class LearnedResult:
     heldout_error_before: float
     heldout_error_after: float
     training_loss: list
+    validation_loss: list
     library_r2: float
     full_r2: float
     terms: dict
     named: str | None
     summary: str
+    noise_floor: float = math.nan
+    gap_closed: float = 0.0
+    generic_terms: list = field(default_factory=list)
+    library_terms: dict = field(default_factory=dict)
+    stopped: str = ""
 
     def to_dict(self) -> dict:
         return {"heldout_error_before": self.heldout_error_before, "heldout_error_after": self.heldout_error_after,
-                "training_loss": self.training_loss, "library_r2": self.library_r2, "full_r2": self.full_r2,
-                "terms": self.terms, "named": self.named, "summary": self.summary}
+                "noise_floor": self.noise_floor, "gap_closed": self.gap_closed, "training_loss": self.training_loss,
+                "validation_loss": self.validation_loss, "library_r2": self.library_r2, "full_r2": self.full_r2,
+                "terms": self.terms, "generic_terms": self.generic_terms, "library_terms": self.library_terms,
+                "named": self.named, "summary": self.summary, "stopped": self.stopped}
 
 
-def learned_correction(problem, current, held, *, width: int = 16, depth: int = 2, steps: int = 80,
-                       learning_rate: float = 1e-2, seed: int = 0, progress: bool = False) -> LearnedResult:
-    """Train the learned force on the training runs at the current fit, evaluate it held out, and name it
-    by sparse regression onto the library (module doc)."""
+def _train(problem, current, learned, *, steps, learning_rate, clip, ridge, validation, patience, progress):
+    """Adam behind clipping, early-stopped on the held-back end of every training record (module doc)."""
     import optax
     from tqdm import tqdm
 
-    from ._fit import _offset_gauss_newton
-
     u = jnp.asarray(current.x[: problem.n_params])
-    learned = learned_force(width=width, depth=depth, seed=seed)
     params, static = eqx.partition(learned, eqx.is_inexact_array)
-    opt = optax.adam(learning_rate)
+    splits = {k: float(problem.kernels[k].duration) * (1.0 - validation) for k in problem.train_runs}
+    make = lambda lr: optax.chain(optax.clip_by_global_norm(clip), optax.adam(lr))  # noqa: E731
+    opt = make(learning_rate)
     state = opt.init(params)
-    history, best, best_params = [], math.inf, params
+    norm = {}
+    history, vhistory, best, best_params, since, stopped = [], [], math.inf, params, 0, "step limit"
     for it in tqdm(range(steps), desc="learned correction", file=sys.stderr, disable=not progress, leave=False):
-        total, grads = 0.0, None
+        total, val, grads = 0.0, 0.0, None
         try:
             for k in problem.train_runs:
-                value, g = _loss_and_grad(params, static, u, problem.tau(current.x, k), problem.kernels[k],
-                                          problem.drives[k])
-                total += float(value)
+                args = (u, problem.tau(current.x, k), problem.kernels[k], problem.drives[k], splits[k], ridge)
+                if k not in norm:  # the loss in units of its starting value: the same step sizes for any data
+                    _, (t0, _), _ = _loss_and_grad(params, static, *args, 1.0)
+                    norm[k] = max(float(t0), 1e-300) * len(problem.train_runs)
+                value, (tr, va), g = _loss_and_grad(params, static, *args, norm[k])
+                total += float(tr)
+                val += float(va)
                 grads = g if grads is None else jax.tree.map(jnp.add, grads, g)
         except eqx.EquinoxRuntimeError:  # a non-finite state reached a linear solve (the statics)
             total = math.nan
-        history.append(total)
-        if not math.isfinite(total) or not all(bool(jnp.all(jnp.isfinite(x))) for x in jax.tree.leaves(grads)):
-            # An Adam step took the network where the model blows up: back to the best weights, half the rate.
+        finite = math.isfinite(total) and math.isfinite(val) and all(
+            bool(jnp.all(jnp.isfinite(x))) for x in jax.tree.leaves(grads))
+        if not finite:
             if learning_rate < 1e-5 or not math.isfinite(best):
+                stopped = "not finite at the smallest learning rate"
                 break
             learning_rate *= 0.5
             LOG.info("learned correction: step %d not finite; back to the best weights, learning rate %.3g", it,
                      learning_rate)
-            params, opt = best_params, optax.adam(learning_rate)
+            params, opt = best_params, make(learning_rate)
             state = opt.init(params)
             continue
-        if total < best:
-            best, best_params = total, params
+        history.append(total)
+        vhistory.append(val)
+        if val < best:
+            best, best_params, since = val, params, 0
+        else:
+            since += 1
+            if since >= patience:
+                stopped = f"early stop: validation loss not improved for {patience} steps"
+                break
         updates, state = opt.update(grads, state, params)
         params = eqx.apply_updates(params, updates)
-        LOG.info("learned correction: step %d, loss %.6g", it, total)
-    learned = eqx.combine(best_params, static)
+        LOG.info("learned correction: step %d, training loss %.6g, validation %.6g", it, total, val)
+    return eqx.combine(best_params, static), history, vhistory, stopped
+
+
+def learned_correction(problem, current, held, *, width: int = 16, depth: int = 2, steps: int = 80,
+                       learning_rate: float = 1e-2, clip: float = 1.0, ridge: float = 1e-4, validation: float = 0.25,
+                       patience: int = 10, seed: int = 0, noise_floor: float | None = None,
+                       progress: bool = False) -> LearnedResult:
+    """Train the learned force on the training runs at the current fit, evaluate it held out, and name it by
+    sign-constrained sparse regression (module doc).
+
+    Args:
+        clip: gradient global-norm limit (on the normalised loss); ridge: weight of the force penalty;
+        validation: fraction at the end of every training record held back for early stopping; patience: steps
+        without a better validation loss before stopping; noise_floor: for the fraction of the gap closed.
+    """
+    from ._fit import _offset_gauss_newton
+
+    u = jnp.asarray(current.x[: problem.n_params])
+    k0 = problem.train_runs[0]
+    q_ref = _base_equilibrium(u, problem.kernels[k0])
+    learned = learned_force(problem.base_model.n_bodies, q_ref, width=width, depth=depth, seed=seed)
+    learned, history, vhistory, stopped = _train(problem, current, learned, steps=steps, learning_rate=learning_rate,
+                                                 clip=clip, ridge=ridge, validation=validation, patience=patience,
+                                                 progress=progress)
     after, before = 0.0, held.error if held is not None else math.nan
     for k in problem.holdout_runs:
-        sim, _ = _heldout_sim(u, problem.kernels[k], learned, problem.drives[k])
+        sim, _, _ = _states(u, problem.kernels[k], learned, problem.drives[k])
         _, r = _offset_gauss_newton(sim, problem.tau(held.x, k), problem.kernels[k])
         after += float(jnp.sum(r * r))
     after = math.sqrt(after) if problem.holdout_runs else math.nan
-    ys, cols = [], {}
+    ys, dofs, lib, gen = [], [], {}, {}
     for k in problem.train_runs:
-        grid, q, v, qs, force, model = _trajectory(u, problem.kernels[k], learned, problem.drives[k])
+        grid, q, v, force, model = _trajectory(u, problem.kernels[k], learned, problem.drives[k])
         ys.append(np.asarray(force).ravel())
-        for label, c in _regressors(problem, current.x, problem.kernels[k], grid, q, v, qs, model).items():
-            cols.setdefault(label, []).append(c.ravel())
+        dofs.append(np.broadcast_to(np.arange(6), force.shape).ravel())
+        library, generic = _columns(problem, k, grid, q, v, q_ref, model)
+        for label, (col, rng) in library.items():
+            lib.setdefault(label, ([], rng))[0].append(col.ravel())
+        for key, col in generic.items():
+            gen.setdefault(key, []).append(col.ravel())
     y = np.concatenate(ys)
-    labels = list(cols)
-    X = np.stack([np.concatenate(cols[lab]) for lab in labels], axis=1)
-    lib = [i for i, lab in enumerate(labels) if lab.split(" (")[0] in problem.candidates]
-    c_lib = stlsq(X[:, lib], y)
-    c_all = stlsq(X, y)
-    r2_lib, r2_all = _r2(X[:, lib], c_lib, y), _r2(X, c_all, y)
-    terms = {labels[i]: float(c) for i, c in enumerate(c_all) if c != 0}
-    share = {labels[i]: float(np.sum((X[:, i] * c) ** 2)) for i, c in zip(lib, c_lib) if c != 0}
-    named = None
-    if r2_lib >= R2_NAMED and share:
-        top = max(share, key=share.get)
-        if share[top] >= 0.7 * sum(share.values()):
-            named = top.split(" (")[0]
-    gain = f"held-out error {before:.4g} -> {after:.4g}" if held is not None else "no held-out runs"
-    if named:
-        summary = (f"The learned correction ({gain}) is explained by the library: {named} (R^2 = {r2_lib:.2f}); "
-                   "add it and rerun the workflow.")
+    named = name_force(y, {k: (np.concatenate(c), rng) for k, (c, rng) in lib.items()},
+                       {k: np.concatenate(c) for k, c in gen.items()}, np.concatenate(dofs), OUTPUT_SCALE)
+    floor = math.nan if noise_floor is None else float(noise_floor)
+    gap = (before - after) / (before - floor) if math.isfinite(floor) and before > floor else 0.0
+    text = f"held-out error {before:.4g} -> {after:.4g}" if held is not None else "no held-out runs"
+    if math.isfinite(floor):
+        text += f", {100 * gap:.0f} % of the gap to the noise floor {floor:.3g} closed"
+    if named["named"]:
+        summary = (f"The learned correction ({text}) is explained by the library: {named['named'].split(' (')[0]} "
+                   f"(R^2 = {named['library_r2']:.2f}, coefficients inside their physical ranges); add it and rerun.")
     else:
-        top = sorted(terms, key=lambda n: -abs(terms[n]) * float(np.linalg.norm(X[:, labels.index(n)])))[:3]
-        summary = (f"The missing effect is not in the library: the learned correction reduces the gap ({gain}), but "
-                   f"the library explains only R^2 = {r2_lib:.2f} of the learned force (with generic regressors "
-                   f"R^2 = {r2_all:.2f}; strongest terms: {', '.join(top) or 'none'}).")
-    return LearnedResult(before, after, history, r2_lib, r2_all, terms, named, summary)
+        summary = (f"The missing effect is not in the library: the learned correction ({text}) is "
+                   f"{named['summary_terms']} (generic terms R^2 = {named['full_r2']:.2f}; the library with physical "
+                   f"signs explains R^2 = {named['library_r2']:.2f}).")
+    terms = {f"{t['kind']} ({t['dof']})": t["value"] for t in named["generic_terms"]}
+    return LearnedResult(before, after, history, vhistory, named["library_r2"], named["full_r2"], terms, named["named"],
+                         summary, floor, gap, named["generic_terms"], named["library_terms"], stopped)

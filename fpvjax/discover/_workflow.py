@@ -1,42 +1,48 @@
 r"""The discrepancy workflow: compare, locate, name, add, drop and show (forward selection, backward elimination).
 
-1. **Compare**: fit the base parameters (and each training run's time offset) to the
-   training runs; evaluate on the held-out runs.
+The stages are functions of :mod:`._stages`; :func:`discover` runs them in order.
+
+1. **Compare** (:func:`~._stages.compare`): fit the base parameters (and each training run's
+   time offset) to the training runs; evaluate on the held-out runs; estimate the noise
+   floor, the held-out error a perfect model would leave, from the records alone
+   (:func:`~._admissible.noise_floor`).
 2. **Locate**: the residual's signature (:mod:`._locate`): offsets, bands around the wave
    frequency and its harmonics, slack spikes, scaling with wave height and period,
    whiteness.
-3. **Name**: every remaining candidate is fitted *jointly* with the base parameters in one
-   Gauss-Newton step from the current optimum, using the full Jacobian the last fit
-   left (each candidate is neutral there, so its column is the data's sensitivity to
-   it); the step predicts its training BIC and its held-out error (the held-out
-   Jacobian at the current model, held-out offsets re-fitted).  Candidates are ranked by
-   predicted held-out error (cross-validated loss).
-4. **Add**: the leading candidates are fitted fully (Levenberg-Marquardt with the base
-   parameters, the effects chosen so far and the offsets) and judged by their *actual*
-   held-out error; the best one is the step's.  Leading means the ``n_refine`` best
-   (default 2) and every other candidate whose predicted error is within
-   ``refine_band`` (default 5 %) of the best's: where the screen cannot tell the
-   candidates apart, its order is no evidence.  The screen only stops the search
-   outright when the residuals are white and no candidate promises ``min_gain``; a
-   non-white residual is always followed by full fits, because the linearisation at
-   the neutral value underestimates strongly nonlinear effects (Coulomb friction: its
-   Gauss-Newton step from zero can predict a small fraction of the gain its fit then
-   finds).  A candidate whose fitted parameters all stay below their typical sizes is
-   fitted once more from those sizes, and the lower training loss is kept (Coulomb
-   friction has a spurious minimum near zero).  The step's effect is kept when it earns
-   its parameters: the held-out error falls by at least ``min_gain`` (relative) **and**
-   the training BIC falls.  Then repeat from 3, until no candidate earns its parameters,
-   the residuals are white, or ``max_steps``.
-5. **Drop** (backward elimination, after every accepted addition): each base parameter
-   that is a fudge term with a neutral value of zero (the ``damping.*`` leaves, e.g. the
-   quadratic surge damping a reference study fits per case) is pinned at zero and the
-   rest refitted; it is dropped when the held-out error does not rise.  A fitted fudge
-   damping is nearly collinear with physical dissipation (viscous drag, friction): left
-   in, it absorbs part of the effects found later and biases their fitted values.
-
-The held-out gain guards against the BIC's optimism when residuals are correlated
-(a missing effect leaves structure, so the white-noise likelihood overstates the
-evidence for anything that soaks up part of it).
+3. **Name** (:func:`~._stages.screen`): every remaining candidate is fitted *jointly* with the
+   base parameters in one Gauss-Newton step from the current optimum, using the full
+   Jacobian the last fit left (each candidate is neutral there, so its column is the data's
+   sensitivity to it), its parameters held inside their physical ranges; the step predicts
+   its training BIC and its held-out error.  Candidates are ranked by predicted held-out error.
+4. **Fit** (:func:`~._stages.refine`): the leading candidates (the ``n_refine`` best and every
+   other within ``refine_band`` of the best's prediction: where the screen cannot tell them
+   apart its order is no evidence) are fitted fully through the bounded transform of their
+   parameters (no iterate leaves the physical range) and judged by their *actual* held-out
+   error.  A candidate whose parameters all stay below their typical sizes is fitted once
+   more from those sizes (Coulomb friction has a spurious minimum near zero).  The screen
+   stops the search outright only when the residuals are white and no candidate promises
+   to close ``min_gap_closed`` of the gap; a non-white residual is always followed by full
+   fits, because the linearisation at the neutral value underestimates strongly nonlinear
+   effects.
+5. **Judge** (:func:`~._stages.judge`): the best trial the data support is the step's.  Every
+   parameter must end inside its range (not at its edge) and be significant
+   (:math:`|p| \ge 2\,\mathrm{SE}`); the training BIC must fall by at least ``min_delta_bic``
+   (10: "very strong" evidence, Kass & Raftery 1995); the held-out error must close at least
+   ``min_gap_closed`` (25 %) of the gap between the current held-out error and the noise
+   floor; and the candidate fitted on each training run alone must give values that agree
+   within their standard errors (chi-square, ``consistency_alpha``).  The fraction closed is
+   reported for every step.  The held-out gain guards against the BIC's optimism when
+   residuals are correlated (a missing effect leaves structure, so the white-noise
+   likelihood overstates the evidence for anything that soaks up part of it).
+6. **Add and drop** (:func:`~._stages.accept`, after every accepted addition): each base
+   parameter that is a fudge term with a neutral value of zero (the ``damping.*`` leaves) is
+   pinned at zero and the rest refitted; it is dropped when the held-out error does not rise.
+   A fitted fudge damping is nearly collinear with physical dissipation: left in, it absorbs
+   part of the effects found later and biases their fitted values.  Then repeat from 3,
+   until no candidate passes, the residuals are white, or ``max_steps``.
+7. **Beyond the library** (``learned=True``, :mod:`._learned`): when the residual is still not
+   white, a learned force is trained through the simulation and named by a sign-constrained
+   sparse regression.
 """
 
 from __future__ import annotations
@@ -47,37 +53,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ._eliminate import eliminate
-from ._fit import fit, fit_on, heldout, information, second_start
-from ._locate import describe, signature
+from ._fit import fit
+from ._locate import describe
 from ._problem import DiscoveryProblem
+from ._stages import Score, State, accept, compare, judge, param_table, refine, screen
 
-from ..sim import SimulationError
+__all__ = ["Score", "Step", "DiscoveryResult", "discover", "per_case_baseline"]
 
 LOG = logging.getLogger("fpvjax.discover")
-
-
-@dataclass
-class Score:
-    """A candidate's linearised score at one step.
-
-    ``explained`` is the fraction of the training residual's energy the candidate's force
-    (through the model's dynamics, jointly with the base parameters) accounts for: the
-    correlation of the residual with that regressor.
-    """
-
-    effect: str
-    parameters: dict
-    delta_bic: float
-    heldout_error: float
-    training_error: float
-    explained: float = 0.0
-    refitted_heldout_error: float | None = None
-
-    def to_dict(self) -> dict:
-        return {"effect": self.effect, "score": self.heldout_error, "delta_bic": self.delta_bic,
-                "training_error": self.training_error, "explained_fraction": self.explained,
-                "refitted_heldout_error": self.refitted_heldout_error, "parameters": self.parameters}
 
 
 @dataclass
@@ -86,6 +69,9 @@ class Step:
 
     ``heldout_error_after`` and ``parameters`` are those of the model after the step, backward elimination
     included (the error of the addition alone is then the :class:`Drop`'s ``heldout_error_before``).
+    ``gap_closed``: fraction of the gap between the held-out error before and the noise floor the addition
+    closed; ``checks``: the judge's checks of every trial of the step (range, significance, BIC, gap,
+    consistency across runs), by effect.
     """
 
     effect: str
@@ -98,11 +84,15 @@ class Step:
     explained: str
     ranking: list
     signature_after: dict = field(default_factory=dict)
+    gap_closed: float = 0.0
+    noise_floor: float = math.nan
+    checks: dict = field(default_factory=dict)
 
     def to_dict(self) -> dict:
         return {"effect": self.effect, "parameters": self.parameters, "score": self.score,
                 "heldout_error_before": self.heldout_error_before, "heldout_error_after": self.heldout_error_after,
                 "delta_bic": self.delta_bic, "accepted": self.accepted, "explained": self.explained,
+                "gap_closed": self.gap_closed, "noise_floor": self.noise_floor, "checks": self.checks,
                 "ranking": [s.to_dict() for s in self.ranking]}
 
 
@@ -150,43 +140,6 @@ def _jsonable(sig: dict) -> dict:
             "whiteness": {k: v for k, v in w.items() if k != "channels"}}
 
 
-def _param_table(problem, f, names) -> dict:
-    units = {p.name: p.unit for p in problem.params}
-    return {n: {"value": f.values[n], "std_error": f.std_errors.get(n), "unit": units[n]} for n in names}
-
-
-def screen(problem, current, held, remaining) -> list[Score]:
-    """Linearised joint fit of each remaining candidate with the current free parameters (module doc)."""
-    r, jac, blocks = current.residuals, current.jacobian, current.block_id
-    hold = [(k, *problem.jacobian(held.x, k)[:2]) for k in problem.holdout_runs] if held is not None else []
-    scores = []
-    for name in remaining:
-        extra = list(problem.candidate_index[name])
-        cols = current.active + extra
-        delta = np.linalg.lstsq(jac[:, cols], -r, rcond=None)[0]
-        rn = r + jac[:, cols] @ delta
-        k_model = current.n_model_params + len(extra)
-        d_bic = information(rn, blocks, k_model) - current.bic
-        step = np.zeros(problem.n_params)
-        for c, d in zip(cols, delta):
-            if c < problem.n_params:
-                step[c] = d
-        total = 0.0
-        for _, rh, jh in hold:
-            pred = rh + jh[:, : problem.n_params] @ step
-            jt = jh[:, problem.n_params]
-            tau = -float(jt @ pred) / max(float(jt @ jt), 1e-300)
-            pred = pred + jt * tau
-            total += float(pred @ pred)
-        x = current.x.copy()
-        x[: problem.n_params] += step
-        params = problem.values(x, [problem.names[i] for i in extra])
-        explained = 1.0 - float(rn @ rn) / max(float(r @ r), 1e-300)
-        scores.append(Score(name, params, d_bic, math.sqrt(total) if hold else math.nan, math.sqrt(float(rn @ rn)), explained))
-    key = (lambda s: s.heldout_error) if hold else (lambda s: s.delta_bic)
-    return sorted(scores, key=key)
-
-
 def _explained(before: dict, after: dict) -> str:
     """Which part of the residual an addition removed: the family and band whose energy fell most."""
     best, text = 0.0, "no residual signature changed"
@@ -208,18 +161,39 @@ def _explained(before: dict, after: dict) -> str:
     return text
 
 
-def _signature_of(problem, f, held) -> dict:
-    res, row = {}, 0
-    for k in problem.train_runs:
-        n = problem.block_id[k].size
-        res[k] = f.residuals[row: row + n]
-        row += n
-    if held is not None:
-        res.update(held.residuals)
-    return signature(problem, res)
+def _check_options(min_gain, refine_band, min_gap_closed, min_delta_bic, consistency_alpha) -> None:
+    if not (isinstance(min_gain, (int, float)) and 0 <= min_gain < 1):
+        raise ValueError(f"min_gain must be a fraction in [0, 1), got {min_gain!r}. Suggested solution: e.g. 0.02.")
+    if not (isinstance(refine_band, (int, float)) and refine_band >= 0):
+        raise ValueError(f"refine_band must be a non-negative fraction, got {refine_band!r}. Suggested solution: 0.05.")
+    if not (isinstance(min_gap_closed, (int, float)) and 0 <= min_gap_closed <= 1):
+        raise ValueError(f"min_gap_closed must be a fraction in [0, 1], got {min_gap_closed!r}. Suggested solution: 0.25.")
+    if not (isinstance(min_delta_bic, (int, float)) and min_delta_bic >= 0):
+        raise ValueError(f"min_delta_bic must be >= 0, got {min_delta_bic!r}. Suggested solution: 10.")
+    if not (isinstance(consistency_alpha, (int, float)) and 0 <= consistency_alpha < 1):
+        raise ValueError(f"consistency_alpha must be in [0, 1), got {consistency_alpha!r}. Suggested solution: 1e-3.")
 
 
-def discover(train, holdout=(), *, candidates=None, fit_parameters=("damping.quadratic.surge",), min_gain: float = 0.05,
+def _rejected(best, state, ranking, why: str) -> Step:
+    return Step(best.effect, {n: {"value": v} for n, v in best.parameters.items()}, best.heldout_error, state.err,
+                best.heldout_error, best.delta_bic, False, why, ranking, noise_floor=state.floor)
+
+
+def _step_of(problem, state, trial, ranking, trials, accepted: bool) -> Step:
+    from ._stages import signature_of
+
+    sig_new = signature_of(problem, trial.fit, trial.held)
+    step = Step(trial.score.effect, param_table(problem, trial.fit, [problem.names[i] for i in trial.extra]), trial.err,
+                state.err, trial.err, trial.fit.bic - state.current.bic, accepted, _explained(state.sig, sig_new),
+                ranking, sig_new, trial.checks.get("gap_closed", 0.0), state.floor,
+                {t.score.effect: t.checks for t in trials if t.checks})
+    if not accepted:
+        step.explained = trial.checks.get("reason", step.explained)
+    return step
+
+
+def discover(train, holdout=(), *, candidates=None, fit_parameters=("damping.quadratic.surge",), min_gain: float = 0.0,
+             min_gap_closed: float = 0.25, min_delta_bic: float = 10.0, consistency_alpha: float = 1e-3,
              max_steps: int = 3, base_iterations: int = 8, refine_iterations: int = 6, n_refine: int = 2,
              refine_band: float = 0.05, backward: bool = True, problem: DiscoveryProblem | None = None,
              learned: bool = False, progress: bool = False, **problem_kwargs) -> DiscoveryResult:
@@ -227,138 +201,99 @@ def discover(train, holdout=(), *, candidates=None, fit_parameters=("damping.qua
 
     Args:
         train, holdout: measured runs (``Run`` or files) to fit and to judge on.
-        candidates: library effect names (default all the array supports; ``fpvjax effects``).
+        candidates: library effect names (default all the array supports; ``fpvjax effects``), ``sensor.*`` included.
         fit_parameters: base model leaves fitted at every step.
-        min_gain: relative held-out error reduction an effect must bring (default 5 %).
+        min_gain: relative held-out error reduction an effect must also bring (default 0: the gap rule decides).
+        min_gap_closed: fraction of the gap between the held-out error and the noise floor an effect must close.
+        min_delta_bic: the training BIC must fall by at least this.
+        consistency_alpha: a candidate whose per-run values disagree with p below this is refused.
         max_steps: most effects to add.
-        base_iterations, refine_iterations: Levenberg-Marquardt iterations of the base and the candidate fits.
-        n_refine: leading candidates (by the linearised screen) fitted fully at each step; the best held-out wins.
+        base_iterations, refine_iterations: optimiser iterations of the base and the candidate fits.
+        n_refine: leading candidates (by the linearised screen) fitted fully at each step.
         refine_band: also fitted fully: every candidate whose predicted error is within this fraction of the best's.
-        backward: after every accepted addition, test whether the base fudge parameters (``damping.*``) are still
-            needed and drop those whose removal does not raise the held-out error (module doc, step 5).
+        backward: after every accepted addition, drop the base fudge parameters (``damping.*``) no longer needed.
         problem: a ready :class:`DiscoveryProblem` (then ``train``, ``holdout`` and problem arguments are unused).
-        learned: when no library effect earns its place but the residual is not white, train the learned
-            correction (:func:`fpvjax.discover.learned_correction`) and regress it onto the library.
+        learned: when the residual is still not white, train the learned correction
+            (:func:`fpvjax.discover.learned_correction`) and regress it onto the library.
         problem_kwargs: ``array``, ``db``, ``channels``, ``t_start``, ``grid_rate``, ``settings``.
     Returns:
         a :class:`DiscoveryResult`; ``to_dict()`` is the ``fpvjax discover --json`` object.
     """
-    if not (isinstance(min_gain, (int, float)) and 0 <= min_gain < 1):
-        raise ValueError(f"min_gain must be a fraction in [0, 1), got {min_gain!r}.")
-    if not (isinstance(refine_band, (int, float)) and refine_band >= 0):
-        raise ValueError(f"refine_band must be a non-negative fraction, got {refine_band!r}.")
+    from ._inputs import check_runs
+
+    _check_options(min_gain, refine_band, min_gap_closed, min_delta_bic, consistency_alpha)
     if problem is None:
+        check_runs(train, holdout, channels=problem_kwargs.get("channels"), t_start=problem_kwargs.get("t_start"))
         problem = DiscoveryProblem(train, holdout, candidates=candidates, fit=fit_parameters, **problem_kwargs)
-    base_idx = [problem.names.index(n) for n in problem.base_fit]
-    offsets = [problem.offset_index(k) for k in problem.train_runs]
-    LOG.info("compare: fitting the base model %s", problem.base_fit)
-    current = fit(problem, base_idx + offsets, problem.x0(), max_iterations=base_iterations, progress=progress)
-    current = fit_on(problem, current, refine_iterations, progress)
-    held = heldout(problem, current.x) if problem.holdout_runs else None
-    err = held.error if held is not None else current.error
-    sig0 = _signature_of(problem, current, held)
-    LOG.info("base: training error %.4g, held-out error %.4g; residual %s", current.error, err, describe(sig0))
-    base = {"parameters": _param_table(problem, current, problem.base_fit), "training_error": current.error,
-            "heldout_error": err, "time_offsets": current.offsets, "signature": describe(sig0)}
-    steps, rejected, first_ranking, fits, helds, drops = [], None, [], [current], [held], []
+    state = compare(problem, base_iterations=base_iterations, refine_iterations=refine_iterations, progress=progress)
+    base = {"parameters": param_table(problem, state.current, problem.base_fit), "training_error": state.current.error,
+            "heldout_error": state.err, "noise_floor": state.floor, "time_offsets": state.current.offsets,
+            "signature": describe(state.sig)}
+    sig0 = state.sig
+    steps, rejected, first_ranking, fits, helds, drops = [], None, [], [state.current], [state.held], []
     remaining = list(problem.candidates)
-    sig = sig0
+    options = dict(min_gain=min_gain, min_gap_closed=min_gap_closed, min_delta_bic=min_delta_bic,
+                   consistency_alpha=consistency_alpha, iterations=refine_iterations)
     for _ in range(max_steps):
         if not remaining:
             break
-        ranking = screen(problem, current, held, remaining)
+        ranking = screen(problem, state.current, state.held, remaining)
         first_ranking = first_ranking or ranking
         best = ranking[0]
-        score = (lambda c: c.heldout_error) if held is not None else (lambda c: c.training_error)
-        predicted = score(best)
-        LOG.info("name: best candidate %s (predicted held-out error %.4g, dBIC %.4g); ranking %s", best.effect, predicted,
-                 best.delta_bic, ", ".join(f"{c.effect} {score(c):.4g}" for c in ranking))
-        white = sig["whiteness"]["white"]
-        if white and predicted > err * (1.0 - min_gain):
-            rejected = Step(best.effect, {n: {"value": v} for n, v in best.parameters.items()}, best.heldout_error, err,
-                            predicted, best.delta_bic, False,
-                            "the residuals are white and no candidate promises min_gain", ranking)
+        predicted = best.heldout_error if state.held is not None else best.training_error
+        LOG.info("name: best candidate %s (predicted held-out error %.4g, dBIC %.4g)", best.effect, predicted,
+                 best.delta_bic)
+        if state.err <= state.floor:
+            rejected = _rejected(best, state, ranking, "the held-out error is at the noise floor")
             break
-        # The linearisation at the neutral value underestimates strongly nonlinear effects, so the leading
-        # candidates are all fitted fully and judged by their actual held-out error (module doc, step 4).
-        leaders = [c for i, c in enumerate(ranking) if i < max(1, n_refine) or score(c) <= score(best) * (1 + refine_band)]
-        trials = []
-        for cand in leaders:
-            extra = list(problem.candidate_index[cand.effect])
-            x_start = current.x.copy()
-            for i, name in zip(extra, cand.parameters):
-                x_start[i] = cand.parameters[name] / problem.params[i].scale
-            try:
-                refined = fit(problem, current.active + extra, x_start, max_iterations=refine_iterations,
-                              progress=progress)
-            except SimulationError:
-                # The linearised estimate can be unphysical for a strongly nonlinear effect (a rope pushing
-                # at half its tension); start that candidate from its neutral value instead.
-                LOG.info("name: %s fails at its linearised estimate; refitted from neutral", cand.effect)
-                try:
-                    refined = fit(problem, current.active + extra, current.x.copy(), max_iterations=refine_iterations,
-                                  progress=progress)
-                except SimulationError:
-                    LOG.info("name: %s cannot be fitted (the simulation fails); skipped", cand.effect)
-                    continue
-            refined = second_start(problem, current, extra, refined, refine_iterations, progress)
-            held_new = heldout(problem, refined.x) if held is not None else None
-            err_new = held_new.error if held_new is not None else refined.error
-            LOG.info("name: %s fitted: held-out error %.4g, dBIC %.4g", cand.effect, err_new, refined.bic - current.bic)
-            trials.append((err_new, cand, extra, refined, held_new))
+        if state.sig["whiteness"]["white"] and (state.err - predicted) < min_gap_closed * (state.err - state.floor):
+            rejected = _rejected(best, state, ranking, "the residuals are white and no candidate promises to close "
+                                 f"{100 * min_gap_closed:.0f} % of the gap to the noise floor")
+            break
+        trials = refine(problem, state, ranking, n_refine=n_refine, refine_band=refine_band,
+                        iterations=refine_iterations, progress=progress)
         if not trials:
-            rejected = Step(best.effect, {n: {"value": v} for n, v in best.parameters.items()}, best.heldout_error, err,
-                            predicted, best.delta_bic, False, "no leading candidate could be fitted (the simulation "
-                            "fails at its parameters)", ranking)
+            rejected = _rejected(best, state, ranking, "no leading candidate could be fitted (the simulation fails at "
+                                 "its parameters)")
             break
-        err_new, best, extra, refined, held_new = min(trials, key=lambda item: item[0])
-        for trial_error, trial, *_ in trials:
-            trial.refitted_heldout_error = trial_error
-        d_bic = refined.bic - current.bic
-        sig_new = _signature_of(problem, refined, held_new)
-        step = Step(best.effect, _param_table(problem, refined, [problem.names[i] for i in extra]), err_new, err, err_new,
-                    d_bic, False, _explained(sig, sig_new), ranking, sig_new)
-        if err_new <= err * (1.0 - min_gain) and d_bic < 0:
-            step.accepted = True
-            steps.append(step)
-            LOG.info("add: %s earns its parameters (held-out %.4g -> %.4g); %s", best.effect, err, err_new, step.explained)
-            current, held, err, sig = refined, held_new, err_new, sig_new
-            if backward:
-                current, held, err, records = eliminate(problem, current, held, err, best.effect,
-                                                        iterations=refine_iterations, progress=progress)
-                drops += records
-            polished = fit_on(problem, current, refine_iterations, progress)
-            if polished is not current:  # an accepted drop was fitted on already and has its held-out error
-                current = polished
-                held = heldout(problem, current.x) if held is not None else None
-                err = held.error if held is not None else current.error
-            if current is not refined:
-                sig = _signature_of(problem, current, held)
-                step.heldout_error_after = err
-                step.parameters = _param_table(problem, current, [problem.names[i] for i in extra])
-            fits.append(current)
-            helds.append(held)
-            remaining.remove(best.effect)
-        else:
-            rejected = step
-            LOG.info("stop: %s does not earn its parameters (held-out %.4g -> %.4g, dBIC %.4g)", best.effect, err, err_new, d_bic)
+        chosen = judge(problem, state, trials, **options)
+        if chosen is None:
+            rejected = _step_of(problem, state, trials[0], ranking, trials, False)
+            LOG.info("stop: no candidate the data support (%s)", trials[0].checks["reason"])
             break
+        step = _step_of(problem, state, chosen, ranking, trials, True)
+        LOG.info("add: %s (held-out %.4g -> %.4g, %.0f %% of the gap closed); %s", chosen.score.effect, state.err,
+                 chosen.err, 100 * step.gap_closed, step.explained)
+        state, records = accept(problem, state, chosen, backward=backward, iterations=refine_iterations,
+                                progress=progress)
+        drops += records
+        step.heldout_error_after = state.err
+        step.parameters = param_table(problem, state.current, [problem.names[i] for i in chosen.extra])
+        steps.append(step)
+        fits.append(state.current)
+        helds.append(state.held)
+        remaining.remove(chosen.score.effect)
+    result = _result(problem, state, steps, rejected, base, first_ranking, sig0, fits, helds, drops)
+    if learned and not state.sig["whiteness"]["white"]:
+        from ._learned import learned_correction
+
+        result.learned = learned_correction(problem, state.current, state.held, noise_floor=state.floor).to_dict()
+    return result
+
+
+def _result(problem, state: State, steps, rejected, base, ranking, sig0, fits, helds, drops) -> DiscoveryResult:
     dropped = {d.parameter for d in drops if d.dropped}
     all_names = [n for n in problem.base_fit if n not in dropped] + [
         problem.names[i] for s in steps for i in problem.candidate_index[s.effect]]
-    final = {"heldout_error": err, "training_error": current.error, "residual_white": bool(sig["whiteness"]["white"]),
-             "effects": [s.effect for s in steps], "dropped": sorted(dropped),
-             "parameters": _param_table(problem, current, all_names),
+    held, current = state.held, state.current
+    final = {"heldout_error": state.err, "training_error": current.error, "noise_floor": state.floor,
+             "residual_white": bool(state.sig["whiteness"]["white"]), "effects": [s.effect for s in steps],
+             "dropped": sorted(dropped), "parameters": param_table(problem, current, all_names),
              "time_offsets": {**current.offsets, **(held.offsets if held is not None else {})},
-             "signature": describe(sig), "warnings": current.warnings}
-    result = DiscoveryResult(steps=steps, rejected=rejected, base=base, final=final, ranking=first_ranking,
-                             signature_before=sig0, signature_after=sig, problem=problem, fits=fits, heldouts=helds,
-                             eliminations=drops)
-    if learned and not sig["whiteness"]["white"]:
-        from ._learned import learned_correction
-
-        result.learned = learned_correction(problem, current, held).to_dict()
-    return result
+             "signature": describe(state.sig), "warnings": current.warnings}
+    return DiscoveryResult(steps=steps, rejected=rejected, base=base, final=final, ranking=ranking,
+                           signature_before=sig0, signature_after=state.sig, problem=problem, fits=fits, heldouts=helds,
+                           eliminations=drops)
 
 
 def per_case_baseline(problem: DiscoveryProblem, parameter: str = "damping.quadratic.surge", runs=None,

@@ -1,0 +1,324 @@
+r"""The named stages of the discrepancy workflow (:func:`fpvjax.discover.discover` runs them in order).
+
+* :func:`compare` - fit the base model, evaluate it held out, estimate the noise floor;
+* :func:`screen` - the linearised joint fit of every remaining candidate, its parameters held
+  inside their physical ranges;
+* :func:`refine` - full fits of the leading candidates through the bounded transform;
+* :func:`judge` - the first trial (by held-out error) that the data support: every parameter
+  inside its range and significant, a significant BIC gain, a stated fraction of the gap to
+  the noise floor closed, one value for every training run;
+* :func:`accept` - add it, drop the fudge terms it replaces, fit on.
+
+Each stage takes and returns plain objects (:class:`State`, :class:`~._fit.Fit`, lists), so a
+stage can be run, inspected or replaced on its own.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..sim import SimulationError
+from ._admissible import BoundedView, candidate_bounds, consistency, gap_closed, noise_floor, start_inside, verdict
+from ._eliminate import eliminate
+from ._fit import fit, fit_on, heldout, information
+from ._locate import describe, signature
+
+LOG = logging.getLogger("fpvjax.discover")
+
+
+@dataclass
+class Score:
+    """A candidate's linearised score at one step.
+
+    ``explained`` is the fraction of the training residual's energy the candidate's force
+    (through the model's dynamics, jointly with the base parameters) accounts for.
+    ``clipped``: the unconstrained linearised estimate left the physical range and was held at its edge.
+    """
+
+    effect: str
+    parameters: dict
+    delta_bic: float
+    heldout_error: float
+    training_error: float
+    explained: float = 0.0
+    refitted_heldout_error: float | None = None
+    clipped: bool = False
+
+    def to_dict(self) -> dict:
+        return {"effect": self.effect, "score": self.heldout_error, "delta_bic": self.delta_bic,
+                "training_error": self.training_error, "explained_fraction": self.explained,
+                "refitted_heldout_error": self.refitted_heldout_error, "parameters": self.parameters,
+                "clipped_to_range": self.clipped}
+
+
+@dataclass
+class State:
+    """Where the workflow stands: the current fit, its held-out evaluation and error, the residual's signature."""
+
+    current: object
+    held: object
+    err: float
+    sig: dict
+    floor: float
+    bounded: list = field(default_factory=list)
+
+
+@dataclass
+class Trial:
+    """A candidate fitted fully: its fit, held-out evaluation and error, and (after :func:`judge`) its verdict."""
+
+    score: Score
+    extra: list
+    fit: object
+    held: object
+    err: float
+    checks: dict = field(default_factory=dict)
+
+
+def param_table(problem, f, names) -> dict:
+    units = {p.name: p.unit for p in problem.params}
+    return {n: {"value": f.values[n], "std_error": f.std_errors.get(n), "unit": units[n]} for n in names}
+
+
+def signature_of(problem, f, held) -> dict:
+    res, row = {}, 0
+    for k in problem.train_runs:
+        n = problem.block_id[k].size
+        res[k] = f.residuals[row: row + n]
+        row += n
+    if held is not None:
+        res.update(held.residuals)
+    return signature(problem, res)
+
+
+def compare(problem, *, base_iterations: int, refine_iterations: int, progress: bool = False) -> State:
+    """Stage 1: the base fit (base parameters and training offsets), its held-out error, the noise floor."""
+    base_idx = [problem.names.index(n) for n in problem.base_fit]
+    offsets = [problem.offset_index(k) for k in problem.train_runs]
+    LOG.info("compare: fitting the base model %s", problem.base_fit)
+    current = fit(problem, base_idx + offsets, problem.x0(), max_iterations=base_iterations, progress=progress)
+    current = fit_on(problem, current, refine_iterations, progress)
+    held = heldout(problem, current.x) if problem.holdout_runs else None
+    err = held.error if held is not None else current.error
+    floor = noise_floor(problem)["error"]
+    sig = signature_of(problem, current, held)
+    LOG.info("base: training error %.4g, held-out error %.4g (noise floor %.4g); residual %s", current.error, err, floor,
+             describe(sig))
+    return State(current, held, err, sig, floor)
+
+
+def _clip_solve(problem, jac, r, active, extra, delta, bounds):
+    """The linearised step with the candidate's entries held in their ranges (refit the rest with them fixed)."""
+    cols = active + extra
+    est = {i: float(delta[cols.index(i)]) for i in extra}
+    clipped = False
+    for i in extra:
+        lo, hi = bounds[i]
+        s = problem.params[i].scale
+        p = (est[i] + 0.0) * s
+        if p < lo or p > hi:
+            est[i] = min(max(p, lo), hi) / s
+            clipped = True
+    if not clipped:
+        return delta, False
+    fixed = jac[:, extra] @ np.array([est[i] for i in extra])
+    da = np.linalg.lstsq(jac[:, active], -(r + fixed), rcond=None)[0] if active else np.zeros(0)
+    return np.concatenate([da, [est[i] for i in extra]]), True
+
+
+def screen(problem, current, held, remaining) -> list[Score]:
+    """Stage 3: linearised joint fit of each remaining candidate with the current free parameters, each candidate
+    parameter held inside its physical range; ranked by predicted held-out error (training BIC without held-out runs).
+
+    Candidates start at their neutral value 0, so the current value of each candidate entry is 0 and the step is
+    the estimate itself.
+    """
+    r, jac, blocks = current.residuals, current.jacobian, current.block_id
+    hold = [(k, *problem.jacobian(held.x, k)[:2]) for k in problem.holdout_runs] if held is not None else []
+    scores = []
+    for name in remaining:
+        extra = list(problem.candidate_index[name])
+        cols = current.active + extra
+        delta = np.linalg.lstsq(jac[:, cols], -r, rcond=None)[0]
+        delta, clipped = _clip_solve(problem, jac, r, current.active, extra, delta, candidate_bounds(problem, extra))
+        rn = r + jac[:, cols] @ delta
+        d_bic = information(rn, blocks, current.n_model_params + len(extra)) - current.bic
+        step = np.zeros(problem.n_params)
+        for c, d in zip(cols, delta):
+            if c < problem.n_params:
+                step[c] = d
+        total = 0.0
+        for _, rh, jh in hold:
+            pred = rh + jh[:, : problem.n_params] @ step
+            jt = jh[:, problem.n_params]
+            pred = pred + jt * (-float(jt @ pred) / max(float(jt @ jt), 1e-300))
+            total += float(pred @ pred)
+        x = current.x.copy()
+        x[: problem.n_params] += step
+        params = problem.values(x, [problem.names[i] for i in extra])
+        explained = 1.0 - float(rn @ rn) / max(float(r @ r), 1e-300)
+        scores.append(Score(name, params, d_bic, math.sqrt(total) if hold else math.nan, math.sqrt(float(rn @ rn)),
+                            explained, clipped=clipped))
+    key = (lambda s: s.heldout_error) if hold else (lambda s: s.delta_bic)
+    return sorted(scores, key=key)
+
+
+def bounded_fit(problem, active, x, bounded, iterations: int, progress: bool = False, runs=None, fresh=()):
+    """A fit of entries ``active`` from the problem vector ``x`` with the candidate entries ``bounded`` fitted through
+    their bounded transforms (entries ``fresh``, just added, are first moved inside their ranges); returned in the
+    problem's own coordinates (x, Jacobian columns), values and standard errors physical."""
+    bounds = candidate_bounds(problem, list(bounded))
+    view = BoundedView(problem, bounds)
+    x = start_inside(problem, {i: bounds[i] for i in fresh}, x)
+    f = fit(view, list(active), view.from_problem(x), max_iterations=iterations, progress=progress, runs=runs)
+    z = f.x
+    jac = np.array(f.jacobian)
+    for i in bounds:
+        d = view.dudz(z, i)
+        if d > 1e-300:
+            jac[:, i] /= d
+    f.x, f.jacobian = view.to_problem(z), jac
+    return f
+
+
+def fit_on_bounded(problem, current, bounded, iterations: int, progress: bool = False):
+    """One more round for a fit that stopped at its iteration limit (every candidate is judged against a finished
+    current model: left unfinished, each candidate's fit would claim the rest of the current fit's gain)."""
+    if current.converged:
+        return current
+    LOG.info("fit: the current model stopped at its iteration limit; fitted on for %d more", iterations)
+    more = bounded_fit(problem, current.active, current.x, bounded, iterations, progress)
+    return more if more.loss < current.loss else current
+
+
+def fit_candidate(problem, state, cand: Score, iterations: int, progress: bool = False):
+    """Stage 4 for one candidate: the bounded full fit from its (clipped) linearised estimate; a candidate whose
+    parameters all stay below their typical sizes is fitted once more from those sizes (Coulomb friction has a
+    spurious minimum near zero) and the lower training loss is kept."""
+    current = state.current
+    extra = list(problem.candidate_index[cand.effect])
+    active, bounded = current.active + extra, state.bounded + extra
+    x = current.x.copy()
+    for i, name in zip(extra, cand.parameters):
+        x[i] = cand.parameters[name] / problem.params[i].scale
+    try:
+        refined = bounded_fit(problem, active, x, bounded, iterations, progress, fresh=extra)
+    except SimulationError:
+        LOG.info("name: %s fails at its linearised estimate; refitted from near neutral", cand.effect)
+        refined = bounded_fit(problem, active, current.x.copy(), bounded, iterations, progress, fresh=extra)
+    names = [problem.names[i] for i in extra]
+    if all(abs(refined.values[n]) < problem.params[i].scale for n, i in zip(names, extra)):
+        x = current.x.copy()
+        x[extra] = 1.0  # p = scale * u: u = 1 is the typical size
+        try:
+            far = bounded_fit(problem, active, x, bounded, iterations, progress, fresh=extra)
+            LOG.info("name: %s refitted from its typical size: training error %.4g (from the estimate %.4g)",
+                     cand.effect, far.error, refined.error)
+            refined = far if far.loss < refined.loss else refined
+        except SimulationError:
+            pass
+    return extra, refined
+
+
+def refine(problem, state: State, ranking, *, n_refine: int, refine_band: float, iterations: int,
+           progress: bool = False) -> list[Trial]:
+    """Stage 4: full bounded fits of the leading candidates (the ``n_refine`` best and all within ``refine_band``
+    of the best's predicted error), each judged by its actual held-out error."""
+    score = (lambda c: c.heldout_error) if state.held is not None else (lambda c: c.training_error)
+    best = score(ranking[0])
+    leaders = [c for i, c in enumerate(ranking) if i < max(1, n_refine) or score(c) <= best * (1 + refine_band)]
+    trials = []
+    for cand in leaders:
+        try:
+            extra, refined = fit_candidate(problem, state, cand, iterations, progress)
+            held = heldout(problem, refined.x) if state.held is not None else None
+        except SimulationError:
+            LOG.info("name: %s cannot be fitted (the simulation fails); skipped", cand.effect)
+            continue
+        err = held.error if held is not None else refined.error
+        cand.refitted_heldout_error = err
+        LOG.info("name: %s fitted: held-out error %.4g, dBIC %.4g", cand.effect, err, refined.bic - state.current.bic)
+        trials.append(Trial(cand, extra, refined, held, err))
+    return sorted(trials, key=lambda t: t.err)
+
+
+def per_run_values(problem, trial: Trial, iterations: int) -> dict:
+    """{run label: {parameter: (value, std_error)}}: the candidate fitted on each training run alone (its
+    parameters and that run's offset; the rest at the joint fit)."""
+    out = {}
+    names = [problem.names[i] for i in trial.extra]
+    for k in problem.train_runs:
+        try:
+            f = bounded_fit(problem, trial.extra + [problem.offset_index(k)], trial.fit.x, trial.extra, iterations,
+                            runs=[k])
+        except SimulationError:
+            continue
+        out[problem.labels[k]] = {n: (f.values[n], f.std_errors.get(n, math.nan)) for n in names}
+    return out
+
+
+def check_trial(problem, state: State, trial: Trial, *, min_gain: float, min_gap_closed: float, min_delta_bic: float,
+                consistency_alpha: float, iterations: int) -> dict:
+    """The judge's checks of one trial (module doc); ``checks["accepted"]`` and ``checks["reason"]``."""
+    from ._library import admissible_range
+
+    checks = {"gap_closed": gap_closed(state.err, trial.err, state.floor), "delta_bic": trial.fit.bic - state.current.bic,
+              "relative_gain": 1.0 - trial.err / state.err if state.err > 0 else 0.0, "parameters": {}}
+    for i in trial.extra:
+        n = problem.names[i]
+        v = verdict(trial.fit.values[n], trial.fit.std_errors.get(n), admissible_range(n, problem.array),
+                    problem.params[i].scale)
+        checks["parameters"][n] = v
+    unsupported = {n: v["reason"] for n, v in checks["parameters"].items() if not v["supported"]}
+    if unsupported:
+        reason = "not supported by the data: " + "; ".join(f"{n} {r}" for n, r in unsupported.items())
+    elif checks["delta_bic"] > -min_delta_bic:
+        reason = f"BIC gain not significant (dBIC {checks['delta_bic']:.3g} > -{min_delta_bic:g})"
+    elif checks["gap_closed"] < min_gap_closed or checks["relative_gain"] < min_gain:
+        reason = (f"closes {100 * checks['gap_closed']:.0f} % of the gap to the noise floor ({state.err:.4g} -> "
+                  f"{trial.err:.4g}, floor {state.floor:.4g}); {100 * min_gap_closed:.0f} % needed")
+    else:
+        reason = ""
+        if len(problem.train_runs) >= 2:
+            cons = consistency(per_run_values(problem, trial, iterations))
+            checks["consistency"] = cons
+            if cons["p_value"] < consistency_alpha:
+                reason = (f"inconsistent across training runs (chi2 {cons['chi2']:.3g} on {cons['dof']} dof, "
+                          f"p = {cons['p_value']:.2g} < {consistency_alpha:g})")
+    checks["accepted"] = not reason
+    checks["reason"] = reason or "supported: inside its range, significant, consistent, closes the gap"
+    return checks
+
+
+def judge(problem, state: State, trials: list[Trial], **options) -> Trial | None:
+    """Stage 5: the best trial (by held-out error) that passes every check; every trial checked on the way keeps its
+    ``checks`` (so the report says why the better ones were refused)."""
+    for trial in trials:
+        trial.checks = check_trial(problem, state, trial, **options)
+        LOG.info("judge: %s: %s", trial.score.effect, trial.checks["reason"])
+        if trial.checks["accepted"]:
+            return trial
+    return None
+
+
+def accept(problem, state: State, trial: Trial, *, backward: bool, iterations: int, progress: bool = False):
+    """Stage 6: make the trial the current model, drop the fudge terms it replaces, fit on.  Returns (state, drops)."""
+    current, held, err = trial.fit, trial.held, trial.err
+    bounded = state.bounded + trial.extra
+    drops = []
+    if backward:
+        def refit(active, x):
+            f = bounded_fit(problem, active, x, bounded, iterations, progress)
+            return fit_on_bounded(problem, f, bounded, iterations, progress)
+
+        current, held, err, drops = eliminate(problem, current, held, err, trial.score.effect, refit=refit)
+    polished = fit_on_bounded(problem, current, bounded, iterations, progress)
+    if polished is not current:
+        current = polished
+        held = heldout(problem, current.x) if held is not None else None
+        err = held.error if held is not None else current.error
+    return State(current, held, err, signature_of(problem, current, held), state.floor, bounded), drops

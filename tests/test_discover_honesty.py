@@ -1,0 +1,244 @@
+"""Discovery that stays honest: physical ranges, significance, consistency, the noise floor, sensor artifacts,
+the learned correction's regression, and bad input refused before any fit.
+
+These are the fast checks of the pieces (no simulation, or one tiny one); the workflow itself on
+seeded truths it does not see is the blind suite (``benchmarks/discovery_blind.py`` and the
+``-m slow`` tests of ``tests/test_discover_blind.py``).
+"""
+
+import math
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from scipy import stats
+
+from fpvjax.discover import EFFECTS
+from fpvjax.discover._admissible import BoundedView, consistency, difference_noise, gap_closed, start_inside, verdict
+from fpvjax.discover._library import EffectError, EffectSpec, admissible_range, candidate_elements, register
+
+
+def test_every_library_parameter_has_a_physical_range_holding_its_neutral_value(array):
+    for name, spec in EFFECTS.items():
+        for param in spec.scales:
+            lo, hi = spec.admissible_range(param, array)
+            assert lo <= 0.0 <= hi and hi > lo, (name, param, lo, hi)
+            assert hi - lo >= spec.scales[param], (name, param)  # the typical size fits in the range
+    # One-sided physics: no negative drag, friction, uptake, hardening or push.
+    for name in ("drag_surge", "drag_pitch", "pulley_friction", "absorption", "cubic_mooring", "rope_slack", "drift"):
+        assert next(iter(EFFECTS[name].bounds.values())) == EFFECTS[name].bounds[next(iter(EFFECTS[name].scales))]
+        assert EFFECTS[name].admissible_range(next(iter(EFFECTS[name].scales)), array)[0] == 0.0, name
+    assert EFFECTS["rope_slack"].admissible_range("compression_fraction", array) == (0.0, 1.0)
+
+
+def test_absorption_limit_is_the_water_that_sinks_the_float(array):
+    """At f_max the float's weight (1 + f) m0 g equals the buoyancy of its whole box, rho L W H g."""
+    _, f_max = admissible_range("effect.absorption.mass_fraction", array)
+    t = array.type_of(0)
+    assert (1.0 + f_max) * t.mass == pytest.approx(array.environment.rho * t.length * t.width * t.height, rel=1e-12)
+    assert f_max == pytest.approx(1000 * 0.0783 * 0.0483 * 0.010 / 0.0135 - 1, rel=1e-3)  # 1.80 for the reference
+    # Friction cannot exceed the tension that pulls the line over its pulley.
+    assert admissible_range("effect.pulley_friction.friction_force", array)[1] == min(m.pretension for m in array.mooring_lines)
+
+
+def test_register_refuses_an_effect_without_a_range():
+    spec = EffectSpec("unbounded_thing", lambda array, k=0.0: None, "a test effect", {"k": 1.0})
+    with pytest.raises(EffectError, match=r"parameters \['k'\] have no physical range. Suggested solution: declare"):
+        register(spec)
+    assert "unbounded_thing" not in EFFECTS
+
+
+def test_verdict_edge_significance_and_support():
+    assert verdict(-0.0012 * 0 + 1e-6, 1e-4, (0.0, 1.0), 1.0)["edge"]  # the issue's rope_slack at ~0: at the edge
+    v = verdict(1e-6, 1e-4, (0.0, 1.0), 1.0)
+    assert not v["supported"] and "lower edge" in v["reason"]
+    v = verdict(0.3, 0.2, (0.0, 1.0), 1.0)
+    assert not v["supported"] and v["significance"] == pytest.approx(1.5) and "not significant" in v["reason"]
+    v = verdict(0.3, 0.1, (0.0, 1.0), 1.0)
+    assert v["supported"] and v["significance"] == pytest.approx(3.0)
+    assert not verdict(0.999, 0.01, (0.0, 1.0), 1.0)["supported"]  # at the upper edge
+    assert verdict(-0.2, 0.05, (-0.5, 0.5), 0.1)["supported"]  # two-sided range: a negative gain is fine
+
+
+def test_consistency_chi_square_matches_the_definition():
+    per_run = {"a": {"p": (1.0, 0.1)}, "b": {"p": (1.3, 0.2)}, "c": {"p": (0.9, 0.1)}}
+    out = consistency(per_run)
+    w = np.array([100.0, 25.0, 100.0])
+    v = np.array([1.0, 1.3, 0.9])
+    mean = float(np.sum(w * v) / w.sum())
+    chi2 = float(np.sum(w * (v - mean) ** 2))
+    assert out["mean"]["p"] == pytest.approx(mean) and out["chi2"] == pytest.approx(chi2) and out["dof"] == 2
+    assert out["p_value"] == pytest.approx(stats.chi2.sf(chi2, 2))
+    # A term that fits unrelated structure: +1 on one run, -1 on the other, each +-0.1.
+    assert consistency({"a": {"p": (1.0, 0.1)}, "b": {"p": (-1.0, 0.1)}})["p_value"] < 1e-40
+    assert consistency({"a": {"p": (1.0, 0.1)}})["p_value"] == 1.0  # one run: nothing to compare
+
+
+def test_noise_floor_from_third_differences_recovers_the_noise():
+    """A 1 Hz wave (amplitude 1) sampled at 50 Hz with white noise 0.05: sigma recovered within 4 % (3000 samples:
+    the estimator's relative error is about sqrt(35 / 20^2 / 3000) ~ 0.5 %; the signal leaks (2 sin(pi/50))^6 ~ 4e-6)."""
+    rng = np.random.default_rng(0)
+    t = np.arange(3000) / 50.0
+    clean = np.sin(2 * np.pi * t) + 0.3 * np.sin(2 * np.pi * 2 * t + 0.4)
+    y = clean + rng.normal(0, 0.05, t.size)
+    assert difference_noise(y) == pytest.approx(0.05, rel=0.04)
+    assert difference_noise(clean) < 2e-3  # no noise: the smooth signal alone leaks almost nothing
+    spiky = y.copy()
+    spiky[::300] += 5.0  # ten snatch transients are left out, not counted as noise
+    assert difference_noise(spiky) == pytest.approx(0.05, rel=0.06)
+    assert gap_closed(0.486, 0.460, 0.05) == pytest.approx(0.026 / 0.436)  # the issue's rope_slack step: 6 % of the gap
+
+
+class _Linear:
+    """A toy discovery problem: residuals r = A x - b (one run), candidate entry 1 with scale 0.5."""
+
+    class _P:
+        def __init__(self, scale):
+            self.scale = scale
+
+    def __init__(self):
+        self.A = np.array([[1.0, 2.0], [0.5, -1.0], [2.0, 0.3]])
+        self.b = np.array([1.0, -2.0, 0.5])
+        self.params = [self._P(1.0), self._P(0.5)]
+
+    def jacobian(self, x, k):
+        return self.A @ x - self.b, self.A.copy(), None, True
+
+    def derivative(self, x, i):
+        return self.params[i].scale
+
+
+def test_bounded_view_chain_rule_matches_finite_differences_and_stays_in_range():
+    prob = _Linear()
+    view = BoundedView(prob, {1: (0.0, 2.0)})  # p = 0.5 u in [0, 2]
+    z = np.array([0.3, -0.7])
+    r, jac, _, _ = view.jacobian(z, 0)
+    h = 1e-6
+    fd = np.stack([(view.jacobian(z + h * e, 0)[0] - view.jacobian(z - h * e, 0)[0]) / (2 * h) for e in np.eye(2)], axis=1)
+    np.testing.assert_allclose(jac, fd, rtol=1e-7, atol=1e-9)
+    for zz in (-50.0, -3.0, 0.0, 3.0, 50.0):
+        p = view.to_problem(np.array([0.0, zz]))[1] * 0.5
+        assert 0.0 <= p <= 2.0
+    x = np.array([0.2, 1.5])  # p = 0.75 inside: round trip exact
+    np.testing.assert_allclose(view.to_problem(view.from_problem(x)), x, rtol=1e-12)
+    assert view.derivative(z, 1) == pytest.approx(0.5 * view.dudz(z, 1))
+    # A start on (or beyond) the bound is moved inside by a quarter of the typical size.
+    assert start_inside(prob, {1: (0.0, 2.0)}, np.array([0.0, -3.0]))[1] * 0.5 == pytest.approx(0.125)
+
+
+def test_sensor_measurement_model_gain_offset_and_lag(array):
+    """recorded = (1 + g)(x - tau x') + b; a motion channel's rate is the float's velocity, a tension's the central
+    difference; applied by the simulation's channel assembly."""
+    from collections import namedtuple
+
+    from fpvjax.discover._effects_sensor import sensor_model
+    from fpvjax.sim._pure import channels_from_states
+
+    kept, elements, owned = candidate_elements(["sensor.line1_tension.gain", "sensor.line1_tension.offset",
+                                                "sensor.body1_surge.lag"], array)
+    assert [e.name for e in elements] == ["sensor"] and owned["sensor.body1_surge.lag"][0][0] == "sensor.body1_surge.lag"
+    sensor = sensor_model([("line1_tension", "gain"), ("line1_tension", "offset"), ("body1_surge", "lag")],
+                          [0.05, 2e-3, 0.02])
+    t = jnp.linspace(0.0, 2.0, 401)
+    w = 2 * np.pi / 1.2
+    State = namedtuple("State", "q v elements")
+    q = jnp.zeros((t.size, 1, 6)).at[:, 0, 0].set(0.01 * jnp.sin(w * t))
+    v = jnp.zeros((t.size, 1, 6)).at[:, 0, 0].set(0.01 * w * jnp.cos(w * t))
+    motion = State(q, v, (None,))
+    Model = namedtuple("Model", "n_bodies forces")
+
+    class _Tension(type(sensor).__mro__[1]):  # a ForceElement that records a tension 0.2 + 0.05 sin(w t)
+        def __call__(self, t, q, v, state, model):
+            return jnp.zeros((1, 6)), None
+
+        def outputs(self, t, q, v, state, model):
+            return {"line1_tension": 0.2 + 0.05 * jnp.sin(w * t)}
+
+    model = Model(1, (_Tension(name="line"), sensor))
+    motion = State(q, v, (None, None))
+    out = channels_from_states(model, t, motion, motion, jnp.zeros((1, 6)))
+    tension = 0.2 + 0.05 * np.sin(w * np.asarray(t))
+    np.testing.assert_allclose(np.asarray(out["line1_tension"]), 1.05 * tension + 2e-3, rtol=1e-12)
+    lagged = 0.01 * np.sin(w * np.asarray(t)) - 0.02 * 0.01 * w * np.cos(w * np.asarray(t))
+    np.testing.assert_allclose(np.asarray(out["body1_surge"]), lagged, rtol=0, atol=1e-15)
+    # First order in the lag: x(t - tau) to (w tau)^2 / 2 = 0.5 % of the amplitude for 20 ms at 1.2 s.
+    exact = 0.01 * np.sin(w * (np.asarray(t) - 0.02))
+    assert np.max(np.abs(lagged - exact)) <= 0.5 * (w * 0.02) ** 2 * 0.01 * 1.01
+    with pytest.raises(EffectError, match="sensor.<channel>.<kind>"):
+        candidate_elements(["sensor.line1_tension.scale"], array)
+
+
+def test_bounded_sparse_regression_refuses_a_negative_uptake_and_names_a_steady_load():
+    """The issue's wind: a steady surge force of 1.5 mN per float and a pitch moment of 30 uN m.  The library's
+    absorption column (a constant heave weight at f = 0.1) cannot take the negative coefficient an upward force
+    would need; the generic terms are named in words and units."""
+    from fpvjax.discover._regress import bounded_stlsq, describe_term, name_force, stlsq
+
+    rng = np.random.default_rng(1)
+    n, nb = 200, 6
+    vel = rng.normal(0, 0.03, (n, nb, 6))
+    target = np.zeros((n, nb, 6))
+    target[:, :, 0] = 1.5e-3
+    target[:, :, 4] = 30e-6
+    target[:, :, 2] = 0.2e-3  # an upward (negative-weight) heave part
+    weight = np.zeros((n, nb, 6))
+    weight[:, :, 2] = -0.1 * 0.0135 * 9.81  # absorption at its typical size: -f m0 g in heave
+    X = weight.reshape(-1, 1)
+    y = target.ravel()
+    assert stlsq(X, y)[0] < 0  # unconstrained: a negative water uptake
+    assert bounded_stlsq(X, y, [0.0], [18.0])[0] == 0.0  # held to its physical range: none
+    generic = {}
+    for kind, arr in (("constant", np.ones_like(vel)), ("v|v|", vel * np.abs(vel))):
+        for j in range(6):
+            col = np.zeros_like(arr)
+            col[:, :, j] = arr[:, :, j]
+            generic[(kind, j)] = col.ravel()
+    dof = np.broadcast_to(np.arange(6), (n, nb, 6)).ravel()
+    out = name_force(y, {"absorption (mass_fraction = 0.1 -)": (weight.ravel(), (0.0, 18.0))}, generic, dof)
+    assert out["named"] is None and out["library_r2"] < 0.8
+    words = [t["words"] for t in out["generic_terms"]]
+    # Rows weigh in units of 1 mN and 10 uN m: pitch 3 units, surge 1.5, heave 0.2 (forces and moments alike).
+    assert words == ["a steady pitch moment of 30 uN m per float", "a steady surge force of 1.5 mN per float",
+                     "a steady heave force of 200 uN per float"], words
+    assert out["full_r2"] == pytest.approx(1.0, abs=1e-12)
+    assert describe_term("v|v|", 0, 0.012) == "a quadratic surge damping of 12 mN/(m/s)^2"
+
+
+def test_learned_force_is_neutral_and_its_inputs_are_relative_to_the_base_equilibrium():
+    from fpvjax.discover import learned_force
+
+    q_ref = jnp.zeros((6, 6)).at[:, 2].set(-3.57e-3)
+    f = learned_force(6, q_ref)
+    Model = type("M", (), {"n_bodies": 6})
+    x = f.features(0.0, q_ref, jnp.zeros((6, 6)), Model())
+    assert x.shape == (6, 15 + 6)
+    np.testing.assert_array_equal(np.asarray(x[:, :15]), 0.0)  # at the base equilibrium at rest: zero input
+    np.testing.assert_array_equal(np.asarray(x[:, 15:]), np.eye(6))  # the per-float bias input
+    assert float(jnp.max(jnp.abs(f.raw(0.0, q_ref, jnp.ones((6, 6)), Model())))) == 0.0  # exactly neutral
+
+
+def _run(names, n=600, dt=0.01, attrs=None):
+    from fpvjax.io import Run
+
+    t = np.arange(n) * dt
+    return Run({c: (t, np.sin(t + i)) for i, c in enumerate(names)}, dict(attrs or {}), {})
+
+
+def test_bad_input_is_refused_before_any_fit_with_the_run_and_the_fix():
+    from fpvjax.discover._inputs import DiscoveryInputError, check_runs
+
+    six = [f"body{i}_surge" for i in range(1, 7)] + ["line1_tension"]
+    eight = [f"body{i}_surge" for i in range(1, 9)] + ["line1_tension"]
+    a, b = _run(six, attrs={"case": "WR2", "wave_period": 1.2}), _run(eight, attrs={"case": "WR5", "wave_period": 1.2})
+    with pytest.raises(DiscoveryInputError, match=r"different arrays \(WR2: array \? with 6 floats; WR5: array \? with 8 "
+                                                  r"floats\). Suggested solution: discover on the runs of one array"):
+        check_runs([a], [b])
+    short = _run(six, n=300, attrs={"case": "WR9", "wave_period": 2.0})  # 2.99 s recorded, window from 2 s
+    with pytest.raises(DiscoveryInputError, match=r"run 'WR9' is too short for its case: 0.99 s after the window start "
+                                                  r"\(2 s\) hold 0.5 wave periods of 2 s; at least 2 are needed. "
+                                                  r"Suggested solution: record at least 6 s"):
+        check_runs([short])
+    with pytest.raises(DiscoveryInputError, match=r"run 'WR2' has no channel\(s\) \['line3_tension'\].*Suggested solution"):
+        check_runs([a], channels=["body1_surge", "line3_tension"])
+    check_runs([a], [_run(six, attrs={"case": "WR3", "wave_period": 1.2})], channels=["body1_surge"])  # fine: no error
