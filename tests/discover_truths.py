@@ -26,7 +26,8 @@ import jax.numpy as jnp
 import numpy as np
 
 from fpvjax.discover import WaveDrive
-from fpvjax.model import ForceElement, Param, smooth_step
+from fpvjax.model import ForceElement, Param
+from fpvjax.model._ropes import smooth_step
 
 
 class SteadyWind(ForceElement):
