@@ -103,7 +103,7 @@ class TurningCurrent(ForceElement):
     speed: jnp.ndarray
     area_x: jnp.ndarray
     area_y: jnp.ndarray
-    turn_rate: float = eqx.field(static=True, default=np.radians(10.0))
+    turn_rate: float = eqx.field(static=True, default=float(np.radians(10.0)))
 
     def __call__(self, t, q, v, state, model):
         beta = self.turn_rate * t

@@ -20,5 +20,9 @@ def run(args):
     for name, e in table.items():
         lines.append(f"{name:16s} {e['description']}")
         for p in e["parameters"].values():
-            lines.append(f"  {p['name']:46s} [{p['unit']}] typical {p['typical']:g}, neutral 0: {p['description']}")
+            lo, hi = p["range"]
+            lines.append(f"  {p['name']:46s} [{p['unit']}] typical {p['typical']:g}, neutral 0, physical range "
+                         f"[{lo:g}, {hi:g}]: {p['description']}")
+    lines.append("sensor.<channel>.gain|offset|lag  measurement artifacts of one channel (e.g. sensor.line1_tension.gain: "
+                 "the load cell's relative gain error, range +-0.5; lag in s, range +-0.1)")
     emit(table, args.json, "\n".join(lines))

@@ -55,7 +55,8 @@ def summary_markdown(result, errors_before: dict, errors_after: dict) -> str:
     for n, v in d["base"]["parameters"].items():
         lines.append(f"- `{n}` = {_fmt(v['value'], v['std_error'], v['unit'])}")
     lines += ["", f"Training error {d['base']['training_error']:.4g}, held-out error {d['base']['heldout_error']:.4g} "
-              "(normalised RMS over channels).", "", f"Where the residual lives: {d['base']['signature']}.", ""]
+              f"(normalised RMS over channels); noise floor estimated from the records "
+              f"{d['base'].get('noise_floor', math.nan):.3g}.", "", f"Where the residual lives: {d['base']['signature']}.", ""]
     bands = result.signature_before.get("per_family", {})
     if bands:
         lines += ["| channel family | normalised RMS | mean/std | low | wave | 2f | 3f | slack spike ratio |",
@@ -85,8 +86,12 @@ def summary_markdown(result, errors_before: dict, errors_after: dict) -> str:
         for n, v in s["parameters"].items():
             lines.append(f"- `{n}` = {_fmt(v['value'], v['std_error'], v['unit'])}")
         lines += ["", f"Held-out error {s['heldout_error_before']:.4g} -> {s['heldout_error_after']:.4g} "
-                  f"({100 * (1 - s['heldout_error_after'] / s['heldout_error_before']):.0f} % less), dBIC {s['delta_bic']:.4g}.",
+                  f"({100 * (1 - s['heldout_error_after'] / s['heldout_error_before']):.0f} % less, "
+                  f"{100 * s.get('gap_closed', 0.0):.0f} % of the gap to the noise floor closed), dBIC {s['delta_bic']:.4g}.",
                   f"Why: it explained the residual signature: {s['explained']}.", ""]
+        refused = {e: c["reason"] for e, c in s.get("checks", {}).items() if not c.get("accepted")}
+        if refused:
+            lines += ["Refused before it at this step: " + "; ".join(f"{e}: {r}" for e, r in refused.items()) + ".", ""]
         for e in d.get("eliminations", []):
             if e["after_effect"] == s["effect"]:
                 verdict = "dropped (pinned at zero)" if e["dropped"] else "kept"
