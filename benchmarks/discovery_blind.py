@@ -170,6 +170,40 @@ def table(data: dict) -> str:
     return "\n".join(lines)
 
 
+def ranges_table() -> str:
+    from fpvjax.discover import effect_table
+
+    lines = ["| parameter | unit | typical | physical range |", "| --- | --- | --- | --- |"]
+    for e in effect_table().values():
+        for p in e["parameters"].values():
+            lo, hi = p["range"]
+            lines.append(f"| `{p['name']}` | {p['unit']} | {p['typical']:g} | [{lo:.4g}, {hi:.4g}] |")
+    return "\n".join(lines)
+
+
+def grid_table() -> str:
+    path = ROOT / "benchmarks" / "results" / "discovery_grid_rate.json"
+    if not path.exists():
+        return "(not measured yet: run `benchmarks/discovery_grid_rate.py`)"
+    data = json.loads(path.read_text())
+    lines = ["| case | grid | normalised misfit, all channels | worst channel | its misfit |", "| --- | --- | --- | --- | --- |"]
+    for case, per in data["cases"].items():
+        for rate, v in per.items():
+            lines.append(f"| {case} | {rate} Hz | {v['total']:.2e} | {v['worst_channel']} | {v['worst']:.2e} |")
+    return "\n".join(lines)
+
+
+def write_docs(data: dict) -> None:
+    import re
+
+    doc = ROOT / "docs" / "discovery-honesty.md"
+    text = doc.read_text()
+    for marker, body in (("ranges-table", ranges_table()), ("grid-table", grid_table()), ("blind-table", table(data))):
+        text = re.sub(rf"<!-- {marker} -->.*?<!-- /{marker} -->", lambda m: f"<!-- {marker} -->\n{body}\n<!-- /{marker} -->",
+                      text, flags=re.S)
+    doc.write_text(text)
+
+
 def _commit() -> str:
     import subprocess
 
@@ -192,10 +226,14 @@ def main(argv=None) -> int:
     ap.add_argument("--seeds", default="0", help="comma-separated seeds (default 0)")
     ap.add_argument("--learned-steps", type=int, default=40)
     ap.add_argument("--table", action="store_true", help="print the Markdown table of the recorded runs and exit")
+    ap.add_argument("--write-docs", action="store_true", help="fill the generated tables of docs/discovery-honesty.md")
     args = ap.parse_args(argv)
     data = json.loads(RESULTS.read_text()) if RESULTS.exists() else {"runs": {}}
     if args.table:
         print(table(data))
+        return 0
+    if args.write_docs:
+        write_docs(data)
         return 0
     from fpvjax.array import default_array
     from fpvjax.hydro import load_database

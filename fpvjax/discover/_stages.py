@@ -272,7 +272,7 @@ def check_trial(problem, state: State, trial: Trial, *, min_gain: float, min_gap
         n = problem.names[i]
         v = verdict(trial.fit.values[n], trial.fit.std_errors.get(n), admissible_range(n, problem.array),
                     problem.params[i].scale)
-        checks["parameters"][n] = v
+        checks["parameters"][n] = {"value": trial.fit.values[n], "std_error": trial.fit.std_errors.get(n), **v}
     unsupported = {n: v["reason"] for n, v in checks["parameters"].items() if not v["supported"]}
     if unsupported:
         reason = "not supported by the data: " + "; ".join(f"{n} {r}" for n, r in unsupported.items())
