@@ -48,8 +48,8 @@ class BoundedView:
 
     Entries ``bounded`` {index: (lo, hi)} of the vector are ``z`` with ``p = lo + (hi - lo) sigmoid(z)``
     (the problem's own coordinate is linear, ``p = scale * u``); every other entry is the problem's.  It
-    offers what the fits call (``jacobian``, ``forward``, ``values``, ``derivative``) with the chain rule
-    applied, and passes everything else through, so the problem's compiled solves are reused.
+    offers what the fits call (``jacobian``, ``forward``, ``sensitivity``, ``values``, ``derivative``) with the
+    chain rule applied, and passes everything else through, so the problem's compiled solves are reused.
     """
 
     def __init__(self, problem, bounded: dict):
@@ -91,6 +91,10 @@ class BoundedView:
 
     def forward(self, xz, k: int):
         return self.problem.forward(self.to_problem(xz), k)
+
+    def sensitivity(self, xz, k: int):
+        """The simulation (and its sensitivity in the problem's own coordinates) at ``xz``: for offset profiling."""
+        return self.problem.sensitivity(self.to_problem(xz), k)
 
     def values(self, xz, names=None) -> dict:
         return self.problem.values(self.to_problem(xz), names)
