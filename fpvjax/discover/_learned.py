@@ -238,11 +238,13 @@ def _train(problem, current, learned, *, steps, learning_rate, clip, ridge, vali
         total, val, grads = 0.0, 0.0, None
         try:
             for k in problem.train_runs:
-                args = (u, problem.tau(current.x, k), problem.kernels[k], problem.drives[k], splits[k], ridge)
+                # Numbers as arrays, not Python floats: filter_jit would make floats static and compile per value.
+                args = (u, problem.tau(current.x, k), problem.kernels[k], problem.drives[k], jnp.asarray(splits[k]),
+                        jnp.asarray(float(ridge)))
                 if k not in norm:  # the loss in units of its starting value: the same step sizes for any data
-                    _, (t0, _), _ = _loss_and_grad(params, static, *args, 1.0)
+                    _, (t0, _), _ = _loss_and_grad(params, static, *args, jnp.asarray(1.0))
                     norm[k] = max(float(t0), 1e-300) * len(problem.train_runs)
-                value, (tr, va), g = _loss_and_grad(params, static, *args, norm[k])
+                value, (tr, va), g = _loss_and_grad(params, static, *args, jnp.asarray(norm[k]))
                 total += float(tr)
                 val += float(va)
                 grads = g if grads is None else jax.tree.map(jnp.add, grads, g)
