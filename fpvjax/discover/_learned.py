@@ -146,7 +146,8 @@ def _loss_and_grad(params, static, u, tau, kernel, drive, t_split, ridge, norm):
         sim, _, ys = _states(u, kernel, learned, drive)
         train, val = _split_losses(residual(sim, tau, kernel), kernel, t_split)
         model = _with_learned(u, kernel, learned, drive)
-        f = jax.vmap(lambda t, q, v: learned.raw(t, q, v, model))(_grid(kernel), ys.q, ys.v)
+        bound = model.element("learned")  # the force as the ODE sees it, wave drive bound
+        f = jax.vmap(lambda t, q, v: bound.raw(t, q, v, model))(_grid(kernel), ys.q, ys.v)
         penalty = ridge * jnp.mean((f / learned.output_scale) ** 2)
         return (train + penalty) / norm, (train, val)
 
@@ -159,7 +160,8 @@ def _trajectory(u, kernel, learned, drive):
     sim, _, ys = _states(u, kernel, learned, drive)
     model = _with_learned(u, kernel, learned, drive)
     grid = _grid(kernel)
-    force = jax.vmap(lambda t, q, v: learned.raw(t, q, v, model))(grid, ys.q, ys.v)
+    bound = model.element("learned")
+    force = jax.vmap(lambda t, q, v: bound.raw(t, q, v, model))(grid, ys.q, ys.v)
     return grid, ys.q, ys.v, force, model
 
 
