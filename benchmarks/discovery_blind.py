@@ -146,8 +146,8 @@ def run_scenario(name: str, seed: int, db, array, learned_steps: int) -> dict:
 
 def table(data: dict) -> str:
     """The Markdown table of every recorded run (docs/discovery-honesty.md)."""
-    lines = ["| scenario | kind | seed | accepted | in range | base -> final held-out (floor) | verdict |",
-             "| --- | --- | --- | --- | --- | --- | --- |"]
+    lines = ["| scenario | kind | seed | accepted | in range | base -> final held-out (floor) | verdict | discovery time [s] (load) |",
+             "| --- | --- | --- | --- | --- | --- | --- | --- |"]
     for key in sorted(data["runs"]):
         e = data["runs"][key]
         if e["kind"] == "out-of-library":
@@ -166,7 +166,7 @@ def table(data: dict) -> str:
             verdict = f"first {e['first']}; " + ", ".join(parts)
         lines.append(f"| {e['scenario']} | {e['kind']} | {e['seed']} | {', '.join(e['accepted']) or 'none'} | "
                      f"{'yes' if e['accepted_in_range'] else 'NO'} | {e['base_heldout']:.3g} -> {e['final_heldout']:.3g} "
-                     f"({e['noise_floor']:.3g}) | {verdict} |")
+                     f"({e['noise_floor']:.3g}) | {verdict} | {e['seconds_discovery']:.0f} ({e.get('load_average', '?')}) |")
     return "\n".join(lines)
 
 
