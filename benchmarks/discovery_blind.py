@@ -199,8 +199,8 @@ def write_docs(data: dict) -> None:
     doc = ROOT / "docs" / "discovery-honesty.md"
     text = doc.read_text()
     for marker, body in (("ranges-table", ranges_table()), ("grid-table", grid_table()), ("blind-table", table(data))):
-        text = re.sub(rf"<!-- {marker} -->.*?<!-- /{marker} -->", lambda m: f"<!-- {marker} -->\n{body}\n<!-- /{marker} -->",
-                      text, flags=re.S)
+        block = f"<!-- {marker} -->\n{body}\n<!-- /{marker} -->"
+        text = re.sub(rf"<!-- {marker} -->.*?<!-- /{marker} -->", lambda _m, b=block: b, text, flags=re.DOTALL)
     doc.write_text(text)
 
 
@@ -208,7 +208,8 @@ def _commit() -> str:
     import subprocess
 
     try:
-        return subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True, text=True).stdout.strip()
+        return subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True, text=True,
+                              check=False).stdout.strip()
     except OSError:
         return "?"
 

@@ -6,9 +6,7 @@ seeded truths it does not see is the blind suite (``benchmarks/discovery_blind.p
 ``-m slow`` tests of ``tests/test_discover_blind.py``).
 """
 
-import math
 
-import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
@@ -135,7 +133,7 @@ def test_sensor_measurement_model_gain_offset_and_lag(array):
     from fpvjax.discover._effects_sensor import sensor_model
     from fpvjax.sim._pure import channels_from_states
 
-    kept, elements, owned = candidate_elements(["sensor.line1_tension.gain", "sensor.line1_tension.offset",
+    _, elements, owned = candidate_elements(["sensor.line1_tension.gain", "sensor.line1_tension.offset",
                                                 "sensor.body1_surge.lag"], array)
     assert [e.name for e in elements] == ["sensor"] and owned["sensor.body1_surge.lag"][0][0] == "sensor.body1_surge.lag"
     sensor = sensor_model([("line1_tension", "gain"), ("line1_tension", "offset"), ("body1_surge", "lag")],

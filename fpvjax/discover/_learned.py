@@ -48,7 +48,7 @@ import numpy as np
 from ..model import ForceElement
 from ._drive import WaveDrive
 from ._forward import realised_model, residual
-from ._regress import DOF_WORDS, R2_NAMED, name_force, stlsq
+from ._regress import R2_NAMED, name_force, stlsq
 
 __all__ = ["LearnedForce", "LearnedResult", "learned_correction", "learned_force", "stlsq", "R2_NAMED"]
 
@@ -178,7 +178,7 @@ def _columns(problem, kernel_index, grid, q, v, q_ref, model):
             p = problem.params[i]
             m = set_parameters(model, {p.name: p.scale})
             e = m.element(f"effect.{name}")
-            col = np.asarray(jax.vmap(lambda t, qq, vv: e(t, qq, vv, None, m)[0])(grid, q, v))
+            col = np.asarray(jax.vmap(lambda t, qq, vv, e=e, m=m: e(t, qq, vv, None, m)[0])(grid, q, v))
             lo, hi = admissible_range(p.name, problem.array)
             library[f"{name} ({p.name.rsplit('.', 1)[1]} = {p.scale:g} {p.unit})"] = (col, (lo / p.scale, hi / p.scale))
     dq = np.asarray(q - q_ref[None])

@@ -51,7 +51,6 @@ import logging
 import math
 from dataclasses import dataclass, field
 
-import numpy as np
 
 from ._fit import fit
 from ._locate import describe
