@@ -124,7 +124,8 @@ def start_inside(problem, bounds: dict, x, *, fraction: float = 0.25) -> np.ndar
 
 
 def verdict(value: float, std_error: float | None, bounds: tuple, typical: float) -> dict:
-    """``{"supported": bool, "reason": str, "edge": bool, "significance": |value| / SE}`` of one fitted parameter."""
+    """``{"supported": bool, "reason": str, "edge": bool, "significance": |value| / SE (None: SE 0)}`` of one fitted
+    parameter."""
     lo, hi = bounds
     edge = min(value - lo, hi - value) < EDGE * typical
     se = std_error if std_error is not None and math.isfinite(std_error) else math.inf
@@ -136,7 +137,8 @@ def verdict(value: float, std_error: float | None, bounds: tuple, typical: float
         reason = f"not significant (|value| = {z:.2f} standard errors < {SIGNIFICANCE:g})"
     else:
         reason = f"inside its range, {z:.1f} standard errors from 0"
-    return {"supported": (not edge) and z >= SIGNIFICANCE, "reason": reason, "edge": bool(edge), "significance": z}
+    return {"supported": (not edge) and z >= SIGNIFICANCE, "reason": reason, "edge": bool(edge),
+            "significance": z if math.isfinite(z) else None}
 
 
 def consistency(per_run: dict) -> dict:
