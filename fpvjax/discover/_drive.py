@@ -42,11 +42,16 @@ class WaveDrive(eqx.Module):
         excitation: the first-order load (the same as the solve's), force (6 nb,) [N, N m].
         drift: mean/slow drift force per float at full potential-flow strength, (6 nb,) [N, N m].
         velocity: particle velocity at the floats' centres, (3 nb,) [m/s] (x, y, z per float).
+        incident: the incident wave field at any point (:class:`~fpvjax.model.IncidentWave`), for the
+            nonlinear wave loads; froude_krylov: its mean-surface linear Froude-Krylov load on the
+            floats' boxes, (6 nb,) (:func:`fpvjax.model.incident_components`).  None where not built.
     """
 
     excitation: HarmonicLoad | SampledLoad
     drift: HarmonicLoad | SampledLoad
     velocity: HarmonicLoad | SampledLoad
+    incident: object = None
+    froude_krylov: HarmonicLoad | SampledLoad | None = None
 
     def particle_velocity(self, t, n_bodies: int):
         return self.velocity.force(t).reshape(n_bodies, 3)
@@ -94,6 +99,18 @@ def _float_geometry(array):
     return positions, half_draft
 
 
+def _incident_parts(wave, db, array, **kw) -> dict:
+    """The incident field and the boxes' linear Froude-Krylov load (the nonlinear wave loads' inputs); none
+    for floats that are not boxes or an infinitely deep database."""
+    from ..model import incident_components
+
+    try:
+        incident, fk = incident_components(wave, db, array, **kw)
+    except ValueError:
+        return {}
+    return {"incident": incident, "froude_krylov": fk}
+
+
 def regular_drive(wave, db, array) -> WaveDrive:
     """The drive of a regular wave (exact harmonics, the first-order load's ramp)."""
     from ..waves import wave_load
@@ -114,7 +131,7 @@ def regular_drive(wave, db, array) -> WaveDrive:
     u = velocity_amplitudes(w, eta, positions, depth, db.water_depth, wave.heading_deg, db.g)
     velocity = HarmonicLoad(omega=jnp.asarray([w]), force_re=jnp.asarray(u.real), force_im=jnp.asarray(u.imag),
                             eta_re=zero1, eta_im=zero1, ramp_duration=ramp)
-    return WaveDrive(excitation=excitation, drift=drift, velocity=velocity)
+    return WaveDrive(excitation=excitation, drift=drift, velocity=velocity, **_incident_parts(wave, db, array))
 
 
 def irregular_drive(wave, db, array, duration: float, dt: float | None = None) -> WaveDrive:
@@ -136,7 +153,8 @@ def irregular_drive(wave, db, array, duration: float, dt: float | None = None) -
     vel = (np.exp(1j * np.outer(t, omega)) @ u).real * r[:, None]
     sampled = lambda v: SampledLoad(t0=excitation.t0, dt=excitation.dt, values=jnp.asarray(v),  # noqa: E731
                                     eta=excitation.eta)
-    return WaveDrive(excitation=excitation, drift=sampled(drift), velocity=sampled(vel))
+    return WaveDrive(excitation=excitation, drift=sampled(drift), velocity=sampled(vel),
+                     **_incident_parts(wave, db, array, duration=duration, dt=float(excitation.dt)))
 
 
 def case_drive(case, db, array, duration: float) -> WaveDrive | None:

@@ -29,3 +29,17 @@ from ._mooring_lm import (
     lumped_mass_mooring as lumped_mass_mooring,
     mooring_from_array as mooring_from_array,
 )
+from ._nonlinear_wave import IncidentWave as IncidentWave, incident_wave as incident_wave
+from ._nonlinear_box import BoxSurfaces as BoxSurfaces, Resolution as Resolution, box_surfaces as box_surfaces
+from ._nonlinear_loads import (
+    WAVE_LOADS as WAVE_LOADS,
+    WaveField as WaveField,
+    bind_wave_field as bind_wave_field,
+    NonlinearPressure as NonlinearPressure,
+    SplashDrag as SplashDrag,
+    incident_components as incident_components,
+    nonlinear_pressure as nonlinear_pressure,
+    splash_drag as splash_drag,
+    warn_wetting as warn_wetting,
+    wave_load_elements as wave_load_elements,
+)

@@ -47,17 +47,19 @@ def force_elements(array: ArrayDefinition, *, mooring: str = "auto") -> tuple:
 
 
 def case_model(array: ArrayDefinition | None = None, case: LoadCase | str | None = None, *, params: dict | None = None,
-               db=None, mooring: str = "quasi-static", forces: tuple | None = None):
+               db=None, mooring: str = "quasi-static", forces: tuple | None = None, wave_loads: str = "linear"):
     """(model, database) for ``case`` on ``array``: the case's reference parameters, then ``params`` (SI).
 
-    ``forces`` replaces the array's ropes and mooring (e.g. to add a discovered effect).
+    ``forces`` replaces the array's ropes and mooring (e.g. to add a discovered effect);
+    ``wave_loads`` (``"linear"`` or ``"nonlinear"``) adds the elements of :func:`fpvjax.model.wave_load_elements`.
     """
     from ..hydro import load_database
-    from ..model import assemble, set_parameters
+    from ..model import assemble, set_parameters, wave_load_elements
 
     array = array or default_array()
     db = db if db is not None else load_database(array)
     elements = force_elements(array, mooring=mooring) if forces is None else tuple(forces)
+    elements = elements + wave_load_elements(array, wave_loads)
     model = assemble(array, db, forces=elements)
     values = {}
     if case is not None:
@@ -133,12 +135,16 @@ def run_case(case: LoadCase | str, array: ArrayDefinition | None = None, *, dura
         db = load_database(array)
     duration = float(case.duration if duration is None else duration)
     load = wave_load(case.wave(), db, duration=duration) if case.is_wave else None
+    from ..model import bind_wave_field, warn_wetting
+
+    model = bind_wave_field(model, case.wave() if case.is_wave else None, db, array, duration + 1.0)
     q_static, elements = np.zeros((model.n_bodies, 6)), None
     if from_rest and model.forces:
         q_static, elements = static_equilibrium(model, with_elements=True)
         q_static = np.asarray(q_static)
     q_start = q_static + (0.0 if q0 is None else np.asarray(q0))
     sim = simulate(model, load, duration=duration, q0=q_start, v0=v0, settings=settings, elements0=elements)
+    warn_wetting(model, sim.t, sim.q)
     names = {"array": array.name, "duration_s": duration}
     run = simulation_to_run(sim, q_static, case=case, attrs={**names, **(attrs or {})})
     return CaseRun(run=run, simulation=sim, model=model, q_static=q_static, case=case)
