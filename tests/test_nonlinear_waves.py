@@ -128,7 +128,7 @@ def test_wheeler_pressure_on_a_wall_matches_analytic():
     (deep-water limit of the finite-depth profile, z' = h (z - eta)/(h + eta)), equals the closed form
     rho g [eta (1 + eta/h)(1 - e^{k z'(-d)})/k + (d^2 - eta^2)/2] per unit width within 1e-6, in crest and trough;
     the extrapolated pressure gives rho g [eta (1 - e^{-kd})/k + eta^2/2 + d^2/2] (hydrostatic above z = 0)."""
-    a, period, d, h = 0.02, 1.2, 0.004, 50.0
+    a, period, d, h = 0.02, 1.2, 0.03, 50.0
     omega = 2 * np.pi / period
     for stretching in ("wheeler", "extrapolation"):
         wave = incident_wave([omega], [a], heading_deg=0.0, water_depth=h, g=G, ramp_duration=0.0, stretching=stretching)
