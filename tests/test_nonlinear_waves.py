@@ -137,10 +137,11 @@ def test_wheeler_pressure_on_a_wall_matches_analytic():
             eta = float(wave.elevation(phase_t, jnp.zeros(2)))
             top = max(eta, -d)
             x, w = np.polynomial.legendre.leggauss(40)
-            z = 0.5 * (top + d) * x + 0.5 * (top - d)
-            pts = jnp.stack([jnp.zeros_like(z), jnp.zeros_like(z), jnp.asarray(z)], axis=-1)
-            p = np.asarray(wave.pressure(phase_t, pts)) - z
-            numeric = 0.5 * (top + d) * np.sum(w * p)
+            numeric = 0.0
+            for lo, hi in ((-d, min(top, 0.0)), (0.0, max(top, 0.0))):  # split at z = 0 (the extrapolation's kink)
+                z = 0.5 * (hi - lo) * x + 0.5 * (hi + lo)
+                pts = jnp.stack([jnp.zeros_like(z), jnp.zeros_like(z), jnp.asarray(z)], axis=-1)
+                numeric += 0.5 * (hi - lo) * np.sum(w * (np.asarray(wave.pressure(phase_t, pts)) - z))
             if stretching == "wheeler":
                 zk = -h * (d + eta) / (h + eta)  # the keel's stretched depth; dz = (1 + eta/h) dz'
                 exact = eta * (1 + eta / h) * (1 - np.exp(k * zk)) / k + (d**2 - eta**2) / 2
