@@ -150,3 +150,49 @@ def test_wheeler_pressure_on_a_wall_matches_analytic():
             else:  # trough: linear theory below z = 0 up to eta
                 exact = eta * (np.exp(k * eta) - np.exp(-k * d)) / k + (d**2 - eta**2) / 2
             assert numeric == pytest.approx(exact, rel=1e-6), (stretching, phase_t)
+
+
+def _splash_reference(a, period, h, d, freeboard, length, width, cd, n=4000):
+    """Mean surge drag on the two walls normal to x of a fixed box, wet from the keel to the surface or
+    the deck (closed-form depth integral of the Wheeler-stretched u|u|, numerical mean over one period)."""
+    from fpvjax.hydro import wavenumber
+
+    omega = 2 * np.pi / period
+    k = float(wavenumber(omega, h, G))
+    t = np.arange(n) * period / n
+    total = np.zeros(n)
+    for xw, sign in ((0.5 * length, 1.0), (-0.5 * length, -1.0)):
+        th = omega * t - k * xw
+        eta = a * np.cos(th)
+        zk = -h * (d + eta) / (h + eta)  # stretched depth of the keel
+        ztop = h * (np.minimum(eta, freeboard) - eta) / (h + eta)  # ... and of the wet top (surface or deck edge)
+        prim = lambda zs: (zs + h) / 2 + np.sinh(2 * k * (zs + h)) / (4 * k)  # noqa: E731  (int cosh^2 k(z'+h) dz')
+        depth_integral = (1 + eta / h) * (prim(ztop) - prim(zk)) / np.sinh(k * h) ** 2
+        uu = (omega * a) ** 2 * np.cos(th) * np.abs(np.cos(th)) * depth_integral
+        total += np.where(eta > -d, 0.25 * RHO * cd * width * uu, 0.0)  # a wall with its keel above the trough is dry
+    return total.mean()
+
+
+@pytest.mark.parametrize("height, period", [(0.045, 1.2), (0.08, 1.59)])
+def test_splash_zone_drag_mean_matches_analytic(box, height, period):
+    """A fixed float in a regular wave: the time-mean surge force of the splash-zone drag (walls wet from
+    keel to the local surface, or to the deck where the crest overtops it, Wheeler-stretched velocity) equals
+    the analytic trough-to-crest integral of rho/4 C_d u|u| over the two walls within 2 %; the drag on a
+    linear mean-position strip (keel to z = 0) would have zero mean."""
+    from fpvjax.array import lattice_array
+    from fpvjax.model import WaveField
+
+    h, cd = 2.245, 1.3
+    arr = lattice_array(1, 1, mooring=False)
+    wave = incident_wave([2 * np.pi / period], [0.5 * height], heading_deg=0.0, water_depth=h, g=G, ramp_duration=0.0)
+    element = splash_drag(arr, drag_coefficient=cd)
+    element = type(element)(**{**{f: getattr(element, f) for f in ("name", "drag_coefficient", "current_speed",
+                                                                     "surfaces", "current_heading_deg")},
+                               "drive": WaveField(incident=wave, froude_krylov=None)})
+    model = type("M", (), {"rho": RHO})()
+    ts = jnp.arange(2000) * period / 2000
+    zero = jnp.zeros((1, 6))
+    fx = jax.vmap(lambda t: element(t, zero, zero, None, model)[0][0, 0])(ts)
+    ref = _splash_reference(0.5 * height, period, h, box["d"], box["H"] - box["d"], box["L"], box["W"], cd)
+    assert ref > 0  # downwave
+    assert float(jnp.mean(fx)) == pytest.approx(ref, rel=0.02)
