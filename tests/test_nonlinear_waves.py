@@ -11,9 +11,18 @@ import numpy as np
 import pytest
 
 from fpvjax.array import default_array
-from fpvjax.model import (Resolution, assemble, box_surfaces, incident_components, incident_wave, nonlinear_pressure,
-                          splash_drag)
-from fpvjax.model._nonlinear_box import float_pressure_load, hydrostatic_energy, pressure_loads, wetting
+from fpvjax.model import (
+    Resolution,
+    box_surfaces,
+    incident_components,
+    incident_wave,
+    nonlinear_pressure,
+    splash_drag,
+)
+from fpvjax.model._nonlinear_box import (
+    float_pressure_load,
+    wetting,
+)
 from fpvjax.waves import RegularWave
 
 RHO, G = 1000.0, 9.81
@@ -166,7 +175,7 @@ def _splash_reference(a, period, h, d, freeboard, length, width, cd, n=4000):
         eta = a * np.cos(th)
         zk = -h * (d + eta) / (h + eta)  # stretched depth of the keel
         ztop = h * (np.minimum(eta, freeboard) - eta) / (h + eta)  # ... and of the wet top (surface or deck edge)
-        prim = lambda zs: (zs + h) / 2 + np.sinh(2 * k * (zs + h)) / (4 * k)  # noqa: E731  (int cosh^2 k(z'+h) dz')
+        prim = lambda zs: (zs + h) / 2 + np.sinh(2 * k * (zs + h)) / (4 * k)
         depth_integral = (1 + eta / h) * (prim(ztop) - prim(zk)) / np.sinh(k * h) ** 2
         uu = (omega * a) ** 2 * np.cos(th) * np.abs(np.cos(th)) * depth_integral
         total += np.where(eta > -d, 0.25 * RHO * cd * width * uu, 0.0)  # a wall with its keel above the trough is dry
@@ -196,3 +205,33 @@ def test_splash_zone_drag_mean_matches_analytic(box, height, period):
     ref = _splash_reference(0.5 * height, period, h, box["d"], box["H"] - box["d"], box["L"], box["W"], cd)
     assert ref > 0  # downwave
     assert float(jnp.mean(fx)) == pytest.approx(ref, rel=0.02)
+
+
+def _sim(model, wave, db, duration, ts=None, rtol=1e-8):
+    """Simulate ``model`` from rest in ``wave`` with the wave field bound (run_case's path without statics)."""
+    from fpvjax.model import bind_wave_field
+    from fpvjax.sim import SolverSettings, simulate
+    from fpvjax.waves import wave_load
+
+    model = bind_wave_field(model, wave, db, default_array(), duration + 1.0)
+    sim = simulate(model, wave_load(wave, db), duration=duration, ts=ts,
+                   settings=SolverSettings(rtol=rtol, atol=rtol * 1e-3))
+    return model, sim
+
+
+@pytest.mark.slow
+def test_small_amplitude_limit_is_the_linear_model(db, array):
+    """H = 1 mm on the moored 3x2 array (from its static equilibrium): the nonlinear model's motions equal
+    the linear model's within 1e-3 of their amplitude (surge, heave, pitch of every float)."""
+    from fpvjax.cases import LoadCase
+    from fpvjax.sim import case_model, run_case
+
+    case = LoadCase("tiny", "regular", wave_height=0.001, wave_period=1.2, duration=6.0)
+    runs = {}
+    for wl in ("linear", "nonlinear"):
+        model, _ = case_model(array, None, db=db, wave_loads=wl)
+        runs[wl] = run_case(case, array, model=model, db=db).simulation
+    lin, nl = runs["linear"], runs["nonlinear"]
+    for j in (0, 2, 4):
+        scale = np.max(np.abs(lin.q[:, :, j] - lin.q[:1, :, j]))
+        assert np.max(np.abs(nl.q[:, :, j] - lin.q[:, :, j])) < 1e-3 * scale, j

@@ -5,7 +5,8 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
-from ._common import CliError, array_from, emit, parse_params, split_assignment
+from ._common import (CliError, add_wave_loads_argument, array_from, emit,
+                      parse_params, split_assignment, wave_load_elements_from)
 
 
 def register(sub):
@@ -29,6 +30,7 @@ def register(sub):
     p.add_argument("--mooring", choices=("quasi-static", "lumped", "auto"), default="quasi-static")
     p.add_argument("--report", metavar="DIR", help="write calibration.json and plots (overlays, loss history) into DIR")
     p.add_argument("--json", action="store_true")
+    add_wave_loads_argument(p, supported=False)
     p.set_defaults(func=run)
 
 
@@ -77,6 +79,7 @@ def run(args):
         raise CliError(f"--report {args.report!r}: give a folder (new or existing) whose parent exists.")
     array = array_from(args.array)
     model, db = case_model(array, None, mooring=args.mooring)
+    model = model.with_forces(*wave_load_elements_from(args, array))
     initial = parse_params(model, args.initial, "--initial")
     fixed = parse_params(model, args.param)
     bounds = _bounds(model, args.bounds)

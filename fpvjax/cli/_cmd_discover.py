@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from ._common import CliError, array_from, emit
+from ._common import CliError, add_wave_loads_argument, array_from, emit, wave_load_elements_from
 
 
 def register(sub):
@@ -27,6 +27,7 @@ def register(sub):
                                                           "learned correction and regress it onto the library")
     p.add_argument("--report", metavar="DIR", help="write summary.md, result.json and plots into DIR")
     p.add_argument("--json", action="store_true")
+    add_wave_loads_argument(p)
     p.set_defaults(func=run)
 
 
@@ -53,7 +54,7 @@ def run(args):
         raise CliError("--report needs held-out runs to show the gap on: add --holdout RUN.nc.")
     result = discover(list(args.measured), list(args.holdout), candidates=candidates, fit_parameters=fit,
                       min_gain=args.min_gain, max_steps=args.max_steps, n_refine=args.refine, learned=args.learned,
-                      backward=not args.no_backward,
+                      backward=not args.no_backward, extra_effects=wave_load_elements_from(args, array_from(args.array)),
                       array=array_from(args.array),
                       t_start=args.t_start, progress=not args.json)
     out = result.to_dict()

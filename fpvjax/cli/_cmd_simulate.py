@@ -6,7 +6,8 @@ import logging
 import time
 from pathlib import Path
 
-from ._common import CliError, add_model_arguments, array_from, emit, parse_params
+from ._common import (CliError, add_model_arguments, add_wave_loads_argument, array_from,
+                      emit, parse_params, wave_load_elements_from)
 
 LOG = logging.getLogger("fpvjax")
 
@@ -14,6 +15,7 @@ LOG = logging.getLogger("fpvjax")
 def register(sub):
     p = sub.add_parser("simulate", help="simulate a load case (WR1-WR10, WIRR1-WIRR3, ...) and write/summarise the run")
     add_model_arguments(p)
+    add_wave_loads_argument(p)
     p.add_argument("--duration", type=float, help="simulated time [s] (default: the case's, 30 periods for a regular wave)")
     p.add_argument("--out", help="write the run here (.nc or .csv, measured-run format)")
     p.add_argument("--plots", metavar="DIR", help="write PNGs of the main channels into DIR")
@@ -70,6 +72,7 @@ def run(args):
     array = array_from(args.array)
     case = load_case(args.case, args.cases)
     model, db = case_model(array, case, mooring=args.mooring)
+    model = model.with_forces(*wave_load_elements_from(args, array))
     params = parse_params(model, args.param)
     settings = SolverSettings(progress=not args.json and (args.duration or case.duration) >= 20.0)
     t0 = time.perf_counter()

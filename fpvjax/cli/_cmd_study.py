@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from ._common import array_from, emit
+from ._common import add_wave_loads_argument, array_from, emit
 
 
 def register(sub):
@@ -12,13 +12,15 @@ def register(sub):
     p.add_argument("--array", help="array definition TOML (default: the reference 3x2)")
     p.add_argument("--quick", action="store_true", help="short runs: a smoke test of the programme")
     p.add_argument("--json", action="store_true")
+    add_wave_loads_argument(p)
     p.set_defaults(func=run)
 
 
 def run(args):
     from ..study import reference_study
 
-    figures = reference_study(args.out, quick=args.quick, array=array_from(args.array) if args.array else None)
+    figures = reference_study(args.out, quick=args.quick, array=array_from(args.array) if args.array else None,
+                              wave_loads=args.wave_loads)
     lines = [f"reference study on {figures['array']} in {figures['wall_s']:.0f} s -> {args.out}/figures.json"]
     for k, d in figures["decay"].items():
         lines.append(f"  decay {k:14s} T = {d['natural_period_s']:.4f} s, zeta = {d['damping_ratio']:.4f}")

@@ -10,7 +10,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ._common import CliError, array_from, emit, parse_params, split_assignment
+from ._common import (CliError, add_wave_loads_argument, array_from, emit,
+                      parse_params, split_assignment, wave_load_elements_from)
 
 
 def register(sub):
@@ -41,6 +42,7 @@ def register(sub):
     p.add_argument("--host-devices", type=int, metavar="N",
                    help="split the CPU into N JAX devices (e.g. 2 on a 2-core machine) and shard the runs over them")
     p.add_argument("--json", action="store_true")
+    add_wave_loads_argument(p, supported=False)
     p.set_defaults(func=run)
 
 
@@ -140,6 +142,7 @@ def run(args):
     array = array_from(args.array)
     case = load_case(args.case, args.cases)
     model, db = case_model(array, case, mooring=args.mooring)
+    model = model.with_forces(*wave_load_elements_from(args, array))
     fixed = parse_params(model, args.set, "--set")
     table = model_parameters(model)
     values = {}

@@ -5,12 +5,14 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
-from ._common import CliError, add_model_arguments, array_from, emit, parse_params, split_assignment
+from ._common import (CliError, add_model_arguments, add_wave_loads_argument, array_from,
+                      emit, parse_params, split_assignment, wave_load_elements_from)
 
 
 def register(sub):
     p = sub.add_parser("synth", help="make a synthetic measured run: simulate a case with true parameters, add tank noise")
     add_model_arguments(p)
+    add_wave_loads_argument(p)
     p.add_argument("--out", required=True, help="write the run here (.nc or .csv)")
     p.add_argument("--noise-frac", type=float, default=0.05, help="sensor noise std as a fraction of each channel's spread (default 0.05)")
     p.add_argument("--seed", type=int, default=0, help="noise seed (default 0)")
@@ -71,10 +73,10 @@ def run(args):
     model, db = case_model(array, case, mooring=args.mooring)
     params = parse_params(model, args.param)
     truth, hidden = None, ()
-    if args.effect:
-        from ..discover import parse_effect, truth_model
+    from ..discover import parse_effect, truth_model
 
-        effects = [parse_effect(text, array) for text in args.effect]
+    effects = [parse_effect(text, array) for text in args.effect] + list(wave_load_elements_from(args, array))
+    if effects:
         truth, db = truth_model(case, effects, array=array, db=db, params=params, mooring=args.mooring, duration=args.duration)
         hidden = tuple(truth.element(e.name) for e in effects)
     run_ = synthesize(case, params=params, model=truth, effects=hidden, noise_frac=args.noise_frac, seed=args.seed,

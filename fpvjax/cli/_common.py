@@ -67,3 +67,24 @@ def add_model_arguments(p, *, case_required: bool = True):
                    help="set a model leaf, value in its SI unit or with a unit (0.183N/mm); repeatable")
     p.add_argument("--mooring", choices=("quasi-static", "lumped", "auto"), default="quasi-static",
                    help="mooring line model (default quasi-static; auto = as the array definition says)")
+
+
+def add_wave_loads_argument(p, *, supported: bool = True):
+    """--wave-loads linear|nonlinear (``fpvjax.model.WAVE_LOADS``); ``supported=False`` for a command whose batched
+    kernel cannot bind the incident field yet (``nonlinear`` is then refused by :func:`wave_load_elements_from`)."""
+    p.add_argument("--wave-loads", choices=("linear", "nonlinear"), default="linear",
+                   help="wave-load model: linear (mean position, default) or nonlinear (hydrostatics and Froude-Krylov on "
+                        "the floats' instantaneous wetted surface)" + ("" if supported else "; nonlinear not available here"))
+    p.set_defaults(wave_loads_supported=supported)
+
+
+def wave_load_elements_from(args, array) -> tuple:
+    """The force elements of ``--wave-loads`` for ``array`` (empty for linear)."""
+    from ..model import wave_load_elements
+
+    setting = getattr(args, "wave_loads", "linear")
+    if setting != "linear" and not getattr(args, "wave_loads_supported", True):
+        raise CliError(f"--wave-loads {setting}: this command's batched kernel builds its wave loads per member without "
+                       "the incident field the nonlinear loads need. Suggested solution: use `fpvjax simulate`, `synth` or "
+                       "`reference-study` with --wave-loads nonlinear, or the discovery effect nonlinear_fk.")
+    return wave_load_elements(array, setting)

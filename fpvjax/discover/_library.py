@@ -18,6 +18,7 @@ from typing import Callable
 from ..array import DOF_NAMES
 from . import _effects_flow as flow
 from . import _effects_lines as lines
+from . import _effects_nonlinear
 
 
 class EffectError(ValueError):
@@ -72,6 +73,7 @@ _SPECS = [_drag(d) for d in DOF_NAMES] + [
     EffectSpec("wave_height", flow.wave_height_scaling, "wave height at the model position differs from the "
                "nominal: first-order load x (1 + g)", {"gain": 0.1}, "first-order wave load"),
 ]
+_SPECS += _effects_nonlinear.specs(EffectSpec)
 EFFECTS: dict[str, EffectSpec] = {s.name: s for s in _SPECS}
 
 

@@ -41,8 +41,17 @@ import numpy as np
 
 from ._excitation import HarmonicLoad, SampledLoad
 from ._forces import ForceElement, Param
-from ._nonlinear_box import (DEFAULT_RESOLUTION, BoxSurfaces, _cross, box_surfaces, float_pressure_load,
-                             linear_froude_krylov, pressure_loads, wet_points, wetting)
+from ._nonlinear_box import (
+    DEFAULT_RESOLUTION,
+    BoxSurfaces,
+    _cross,
+    box_surfaces,
+    float_pressure_load,
+    linear_froude_krylov,
+    pressure_loads,
+    wet_points,
+    wetting,
+)
 from ._nonlinear_wave import incident_wave
 
 LOG = logging.getLogger(__name__)
