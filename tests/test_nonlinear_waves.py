@@ -221,17 +221,130 @@ def _sim(model, wave, db, duration, ts=None, rtol=1e-8):
 
 @pytest.mark.slow
 def test_small_amplitude_limit_is_the_linear_model(db, array):
-    """H = 1 mm on the moored 3x2 array (from its static equilibrium): the nonlinear model's motions equal
-    the linear model's within 1e-3 of their amplitude (surge, heave, pitch of every float)."""
-    from fpvjax.cases import LoadCase
-    from fpvjax.sim import case_model, run_case
+    """The 3x2 floats held by soft horizontal springs (no mooring pretension, so both models linearise about
+    the same rest state) in H = 1 mm and 0.5 mm waves, T = 1.2 s: the nonlinear model's heave equals the
+    linear model's within 1e-3 of its amplitude at 1 mm, and the difference of every motion is second
+    order: it halves with the wave height (ratio 2 within 5 %), so the linear model is the exact limit.
 
-    case = LoadCase("tiny", "regular", wave_height=0.001, wave_period=1.2, duration=6.0)
-    runs = {}
-    for wl in ("linear", "nonlinear"):
-        model, _ = case_model(array, None, db=db, wave_loads=wl)
-        runs[wl] = run_case(case, array, model=model, db=db).simulation
-    lin, nl = runs["linear"], runs["nonlinear"]
+    Measured: relative differences at H = 1 mm of 1.0e-2 (surge), 6.3e-4 (heave), 1.6e-3 (pitch).  The
+    surge difference is the largest because the first-order surge force on a 3.6 mm draft is small next
+    to the second-order waterline force (their ratio is about a/d, not k a).  With the mooring the static
+    offsets (the lines' vertical pull) move the nonlinear model's linearisation point off the nominal
+    draft, and the two models then differ at first order - physics, not a defect (docs/nonlinear-waves.md).
+    """
+    from fpvjax.cases import LoadCase
+    from fpvjax.model import dof_spring
+    from fpvjax.sim import run_case
+
+    base = assemble(array, db, forces=(dof_spring(6, stiffness=[2.0, 2.0, 0.0, 0.0, 0.0, 0.01]),))
+    models = {"linear": base, "nonlinear": base.with_forces(nonlinear_pressure(array))}
+    rel = {}
+    for height in (0.001, 0.0005):
+        case = LoadCase("tiny", "regular", wave_height=height, wave_period=1.2, duration=6.0)
+        sims = {wl: run_case(case, array, model=m, db=db).simulation for wl, m in models.items()}
+        for j in (0, 2, 4):
+            lin, nl = sims["linear"].q[:, :, j], sims["nonlinear"].q[:, :, j]
+            rel[height, j] = np.max(np.abs(nl - lin)) / np.max(np.abs(lin))
+    assert rel[0.001, 2] < 1e-3
     for j in (0, 2, 4):
-        scale = np.max(np.abs(lin.q[:, :, j] - lin.q[:1, :, j]))
-        assert np.max(np.abs(nl.q[:, :, j] - lin.q[:, :, j])) < 1e-3 * scale, j
+        assert rel[0.001, j] / rel[0.0005, j] == pytest.approx(2.0, rel=0.05), (j, rel[0.001, j], rel[0.0005, j])
+
+
+def _single_float(db, forces=(), damping=None):
+    """One reference float at the origin without radiation memory: rigid mass + the database's A_inf and C of
+    float 1 (a light model for the dynamic checks; the 3x2 runs are in the slow tests and the benchmark)."""
+    from fpvjax.array import lattice_array
+    from fpvjax.model import Model, Radiation
+
+    arr = lattice_array(1, 1, mooring=False)
+    t = arr.float_types[0]
+    empty = jnp.zeros((0,))
+    return arr, Model(body_names=("body1",), body_position=jnp.zeros((1, 3)), body_mass=jnp.array([t.mass]),
+                      body_com=jnp.asarray([t.center_of_mass]), body_inertia=jnp.asarray([t.inertia]),
+                      added_mass_inf=jnp.asarray(np.asarray(db.added_mass_inf)[:6, :6]), added_mass_scale=jnp.asarray(1.0),
+                      hydrostatic_stiffness=jnp.asarray(np.asarray(db.hydrostatic_stiffness)[:6, :6]),
+                      radiation=Radiation(pair_sigma=empty, pair_omega=empty, real_poles=empty, b=jnp.zeros((0, 6)),
+                                          c=jnp.zeros((6, 0))),
+                      damping_linear=jnp.zeros((1, 6)) if damping is None else jnp.asarray(damping, dtype=float)[None],
+                      damping_quadratic=jnp.zeros((1, 6)), forces=tuple(forces), rho=jnp.asarray(RHO), g=jnp.asarray(G))
+
+
+def _fk_load(arr, db, wave):
+    """The single float's linear Froude-Krylov load (its excitation without diffraction) and the wave field."""
+    from fpvjax.model import WaveField
+
+    inc, fk = incident_components(wave, db, arr)
+    return fk, WaveField(incident=inc, froude_krylov=fk)
+
+
+def _bind(model, field):
+    import equinox as eqx
+
+    for k, e in enumerate(model.forces):
+        if hasattr(e, "drive"):
+            model = eqx.tree_at(lambda m, k_=k: m.forces[k_].drive, model, field, is_leaf=lambda x: x is None)
+    return model
+
+
+@pytest.mark.slow
+def test_energy_is_conserved_by_the_nonlinear_hydrostatics(db):
+    """Undamped, no waves, no radiation memory: released from heave 2 mm and pitch 6 deg (keel edge out of the
+    water), kinetic + hydrostatic energy (linear C q part + the element's potential) is conserved within
+    1e-6 of its initial value over 10 s (pitch-only rotation: the angle rate is the angular velocity)."""
+    from fpvjax.sim import SolverSettings, simulate
+
+    arr, model = _single_float(db)
+    element = nonlinear_pressure(arr)
+    model = model.with_forces(element)
+    q0 = np.zeros((1, 6))
+    q0[0, 2], q0[0, 4] = 0.002, np.radians(6.0)
+    sim = simulate(model, None, duration=10.0, q0=q0, ts=np.linspace(0, 10, 201),
+                   settings=SolverSettings(rtol=1e-11, atol=1e-14))
+    c = np.asarray(element.stiffness[0])
+    f0 = np.asarray(element.offset[0])
+    mt = np.asarray(model.total_mass_matrix())
+    cdb = np.asarray(model.hydrostatic_stiffness)
+
+    def energy(q, v):
+        qj = jnp.asarray(q[0])
+        pot_el = hydrostatic_energy(element.surfaces, 0, qj, RHO, G) - hydrostatic_energy(element.surfaces, 0, jnp.zeros(6),
+                                                                                          RHO, G)
+        pot_el = float(pot_el) + f0 @ q[0] - 0.5 * q[0] @ c @ q[0]
+        return 0.5 * v[0] @ mt @ v[0] + 0.5 * q[0] @ cdb @ q[0] + pot_el
+
+    e = np.array([energy(sim.q[i], sim.v[i]) for i in range(0, 201, 10)])
+    assert np.max(np.abs(sim.q[:, 0, 4])) > np.radians(5.0)  # it did swing through large pitch
+    assert np.max(np.abs(e - e[0])) < 1e-6 * abs(e[0])
+
+
+@pytest.mark.slow
+def test_gradients_match_finite_differences_and_vmap_equals_loop(db):
+    """d(mean heave^2 + pitch^2)/d(blend, C_d) by reverse and forward mode within 1e-4 of central differences,
+    and a vmap over three blends equals the loop (to 1e-12)."""
+    from fpvjax.model import set_parameters
+    from fpvjax.sim import SolverSettings
+    from fpvjax.sim._simulate import solve
+
+    arr, model = _single_float(db, damping=[0.0, 0.0, 0.02, 1e-5, 1e-5, 0.0])
+    wave = RegularWave(0.03, 1.2)
+    fk, field = _fk_load(arr, db, wave)
+    model = _bind(model.with_forces(nonlinear_pressure(arr, blend=0.5), splash_drag(arr, drag_coefficient=1.0)), field)
+    ts = jnp.linspace(0.0, 4.0, 81)
+    y0 = model.initial_state()
+
+    def loss(x, adjoint="recursive"):
+        m = set_parameters(model, {"wave_loads.pressure.blend": x[0], "wave_loads.splash.drag_coefficient": x[1]})
+        (ys,), _, _ = solve(m, fk, y0, (ts,), 4.0, SolverSettings(rtol=1e-10, atol=1e-13, adjoint=adjoint), 20000)
+        return jnp.mean(ys.q[:, 0, 2] ** 2 + ys.q[:, 0, 4] ** 2)
+
+    x = jnp.array([0.5, 1.0])
+    g_rev = np.asarray(jax.grad(loss)(x))
+    g_fwd = np.asarray(jax.jacfwd(lambda x: loss(x, "forward"))(x))
+    h = 1e-4
+    fd = np.array([(float(loss(x + h * e)) - float(loss(x - h * e))) / (2 * h) for e in np.eye(2)])
+    for g in (g_rev, g_fwd):
+        assert np.allclose(g, fd, rtol=1e-4, atol=1e-4 * np.max(np.abs(fd)))
+    blends = jnp.array([0.0, 0.5, 1.0])
+    batched = jax.vmap(lambda b: loss(jnp.array([b, 1.0])))(blends)
+    looped = np.array([float(loss(jnp.array([b, 1.0]))) for b in blends])
+    assert np.allclose(np.asarray(batched), looped, rtol=1e-12, atol=0)

@@ -52,12 +52,12 @@ def _decays(quick: bool, db):
     return out
 
 
-def _waves(names, quick: bool, array, db):
+def _waves(names, quick: bool, array, db, wave_loads: str = "linear"):
     from ..analysis import rao_from_regular, run_summary
     from ..cases import load_case
     from ..sim import case_model, run_case
 
-    model, _ = case_model(array, None, db=db)
+    model, _ = case_model(array, None, db=db, wave_loads=wave_loads)
     out = {}
     for name in names:
         case = load_case(name)
@@ -108,8 +108,13 @@ def _rope_stiffness(quick: bool, array, db):
     return rows
 
 
-def reference_study(out_dir, *, quick: bool = False, array=None) -> dict:
-    """Run the programme, write ``out_dir``/``figures.json`` and the plots, and return the figures."""
+def reference_study(out_dir, *, quick: bool = False, array=None, wave_loads: str = "linear") -> dict:
+    """Run the programme, write ``out_dir``/``figures.json`` and the plots, and return the figures.
+
+    ``wave_loads``: the wave-load model of the regular and irregular runs (``"linear"``, the default the
+    reference study's own model used and whose per-case damping table belongs to it, or ``"nonlinear"``;
+    :func:`wave_load_comparison` runs both side by side).
+    """
     from ..array import default_array
     from ..hydro import body_rao, load_database
     from ..plots import plot_decay, plot_mode_shape, plot_rao, plot_snatch, plot_tension_statistics, plot_time_series
@@ -120,10 +125,10 @@ def reference_study(out_dir, *, quick: bool = False, array=None) -> dict:
     array = array or default_array()
     db = load_database(array)
     t0 = time.perf_counter()
-    figures: dict = {"array": array.name, "quick": quick}
+    figures: dict = {"array": array.name, "quick": quick, "wave_loads": wave_loads}
     decays = _decays(quick, db)
-    regular = _waves(REGULAR, quick, array, db)
-    irregular = _waves(IRREGULAR, quick, array, db)
+    regular = _waves(REGULAR, quick, array, db, wave_loads)
+    irregular = _waves(IRREGULAR, quick, array, db, wave_loads)
     model, _ = case_model(array, None, db=db)
     modes = modal_analysis(model, db=db, added_mass="frequency", n=12)
     stiffness = _rope_stiffness(quick, array, db)
@@ -182,6 +187,60 @@ def reference_study(out_dir, *, quick: bool = False, array=None) -> dict:
     tmp.write_text(json.dumps(_json_safe(figures), indent=1))
     tmp.replace(out_dir / "figures.json")
     return figures
+
+
+def _comparison_row(cr, case, diagonals) -> dict:
+    from ..analysis import run_summary
+
+    duration = float(cr.simulation.t[-1])
+    window = case.steady_window(duration)
+    static = {n[: -len("_tension")]: float(x[0]) for n, x in cr.simulation.outputs.items() if n.endswith("_tension")}
+    summary = run_summary(cr.run, window=window, static_tensions=static,
+                          period=case.wave_period if case.kind == "regular" else None)
+    ch = summary["channels"]
+    surge, heave = ch["body1_surge"], ch["body1_heave"]
+    row = {"surge_mean_m": surge["mean"], "surge_max_m": surge["max"], "surge_min_m": surge["min"],
+           "surge_first_harmonic_m": surge.get("amplitude"), "heave_amplitude_m": heave.get("amplitude"),
+           "heave_std_m": heave["std"]}
+    for line in ("line1", "line3"):
+        row[f"{line}_tension_mean_N"] = ch[f"{line}_tension"]["mean"]
+        row[f"{line}_tension_max_N"] = ch[f"{line}_tension"]["max"]
+    row["diagonal_snatch_events"] = int(sum(summary["snatch"][r]["events"] for r in diagonals))
+    row["steady_window_s"] = list(window)
+    return row
+
+
+def wave_load_comparison(names=REGULAR + IRREGULAR, *, durations: dict | None = None, array=None,
+                         wave_loads=("linear", "nonlinear")) -> dict:
+    """The reference cases with each wave-load model, side by side (issue 20).
+
+    For each case and model: float 1 surge mean / max / min / first-harmonic amplitude, heave amplitude
+    (regular) and standard deviation, line 1 and line 3 mean and max tension, and the diagonal ropes'
+    snatch count, over the case's steady window of the simulated ``durations[name]`` (default the
+    case's own), with the reference study's per-case surge damping.  Wall times are recorded per run.
+    """
+    from ..array import default_array
+    from ..cases import load_case
+    from ..hydro import load_database
+    from ..sim import case_model, run_case
+
+    array = array or default_array()
+    db = load_database(array)
+    diagonals = [r.name for r in array.ropes if r.kind == "diagonal"]
+    models = {wl: case_model(array, None, db=db, wave_loads=wl)[0] for wl in wave_loads}
+    out = {"array": array.name, "wave_loads": list(wave_loads), "cases": {}}
+    for name in names:
+        case = load_case(name)
+        duration = float((durations or {}).get(name, case.duration))
+        entry = {"kind": case.kind, "wave_height_m": case.wave_height, "wave_period_s": case.wave_period,
+                 "duration_s": duration}
+        for wl, model in models.items():
+            t0 = time.perf_counter()
+            cr = run_case(case, array, model=model, db=db, params=case.parameters(), duration=duration)
+            entry[wl] = {**_comparison_row(cr, case, diagonals), "wall_s": time.perf_counter() - t0}
+        out["cases"][name] = entry
+        LOG.info("%s compared", name)
+    return _json_safe(out)
 
 
 def _json_safe(x):

@@ -1,0 +1,146 @@
+"""Nonlinear wave loads (issue 20): their cost against the linear model, and the reference cases side by side.
+
+Usage::
+
+    python benchmarks/nonlinear_waves.py cost [--duration 60] [--pairs 2]
+    python benchmarks/nonlinear_waves.py reference [--regular-duration 16] [--irregular-duration 20] [--cases WR1,WR10]
+
+``cost``: the moored 3x2 array (quasi-static mooring, the case's reference damping) in WR3 and in
+WIRR1 (256 components), ``run_case`` with ``wave_loads="linear"`` and ``"nonlinear"``, each compiled
+by a first call; then ``--pairs`` back-to-back pairs (alternating which goes first), the ratio
+nonlinear / linear of each pair and their median (target <= 1.5).  Writes
+``benchmarks/results/nonlinear_waves.json``.
+
+``reference``: :func:`fpvjax.study.wave_load_comparison` on WR1-WR10 and WIRR1-WIRR3 with the given
+durations (the case's steady window of that duration), writes
+``benchmarks/results/nonlinear_reference.json`` and regenerates the table of
+``docs/nonlinear-waves.md`` between its ``<!-- table -->`` markers.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import sys
+import time
+from pathlib import Path
+
+import jax
+
+jax.config.update("jax_enable_x64", True)
+
+HERE = Path(__file__).parent
+sys.path.insert(0, str(HERE))
+RESULTS = HERE / "results"
+DOC = HERE.parent / "docs" / "nonlinear-waves.md"
+
+
+def cost(duration: float, pairs: int) -> dict:
+    from _machine import loadavg, machine_info
+
+    from fpvjax.array import default_array
+    from fpvjax.cases import load_case
+    from fpvjax.hydro import load_database
+    from fpvjax.sim import case_model, run_case
+
+    array = default_array()
+    db = load_database(array)
+    out = {"machine": machine_info({"jax": jax.__version__}), "duration_s": duration, "pairs": pairs, "cases": {}}
+    for name in ("WR3", "WIRR1"):
+        case = load_case(name)
+        models = {wl: case_model(array, case, db=db, wave_loads=wl)[0] for wl in ("linear", "nonlinear")}
+        first, times, steps = {}, {wl: [] for wl in models}, {}
+        for wl, m in models.items():
+            t0 = time.perf_counter()
+            cr = run_case(case, array, model=m, db=db, duration=duration)
+            first[wl] = time.perf_counter() - t0
+            steps[wl] = int(cr.simulation.num_steps)
+        for i in range(pairs):
+            order = ("linear", "nonlinear") if i % 2 == 0 else ("nonlinear", "linear")
+            for wl in order:
+                t0 = time.perf_counter()
+                run_case(case, array, model=models[wl], db=db, duration=duration)
+                times[wl].append(time.perf_counter() - t0)
+        ratios = [b / a for a, b in zip(times["linear"], times["nonlinear"])]
+        out["cases"][name] = {"first_call_s": first, "run_s": times, "steps": steps, "ratios": ratios,
+                              "median_ratio": statistics.median(ratios), "target_ratio": 1.5,
+                              "loadavg": loadavg(), "components": 1 if case.kind == "regular" else 256}
+        print(f"{name}: linear {statistics.median(times['linear']):.1f} s, nonlinear {statistics.median(times['nonlinear']):.1f} s "
+              f"for {duration:g} s simulated; ratio {statistics.median(ratios):.2f} (target <= 1.5); steps {steps}")
+    return out
+
+
+def _fmt(x, scale=1.0, digits=3):
+    return "-" if x is None else f"{x * scale:.{digits}g}"
+
+
+def table(ref: dict) -> str:
+    rows = ["| case | model | surge mean [mm] | surge max / min [mm] | surge 1st harm. [mm] | heave ampl. [mm] | "
+            "line 1 mean / max [N] | line 3 mean / max [N] | diag. snatches |",
+            "| --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+    for name, c in ref["cases"].items():
+        for wl in ref["wave_loads"]:
+            r = c[wl]
+            heave = r["heave_amplitude_m"] if r["heave_amplitude_m"] is not None else None
+            rows.append(f"| {name} | {wl} | {_fmt(r['surge_mean_m'], 1e3)} | {_fmt(r['surge_max_m'], 1e3)} / "
+                        f"{_fmt(r['surge_min_m'], 1e3)} | {_fmt(r['surge_first_harmonic_m'], 1e3)} | "
+                        f"{_fmt(heave, 1e3) if heave is not None else 'std ' + _fmt(r['heave_std_m'], 1e3)} | "
+                        f"{_fmt(r['line1_tension_mean_N'])} / {_fmt(r['line1_tension_max_N'])} | "
+                        f"{_fmt(r['line3_tension_mean_N'])} / {_fmt(r['line3_tension_max_N'])} | "
+                        f"{r['diagonal_snatch_events']} |")
+    durations = sorted({(c["kind"], c["duration_s"]) for c in ref["cases"].values()})
+    note = "; ".join(f"{k} cases {d:g} s" for k, d in durations)
+    return "\n".join(rows) + f"\n\nSimulated time per run: {note} (statistics over each case's steady window).\n"
+
+
+def write_doc_table(ref: dict) -> None:
+    text = DOC.read_text()
+    start, end = "<!-- table -->", "<!-- /table -->"
+    if start in text and end in text:
+        head, rest = text.split(start, 1)
+        _, tail = rest.split(end, 1)
+        DOC.write_text(head + start + "\n" + table(ref) + end + tail)
+
+
+def reference(regular_duration: float, irregular_duration: float, cases) -> dict:
+    from fpvjax.cases import load_case
+    from fpvjax.study import wave_load_comparison
+
+    durations = {n: regular_duration if load_case(n).kind == "regular" else irregular_duration for n in cases}
+    t0 = time.perf_counter()
+    ref = wave_load_comparison(tuple(cases), durations=durations)
+    ref["wall_s"] = time.perf_counter() - t0
+    return ref
+
+
+def main(argv=None):
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    sub = p.add_subparsers(dest="what", required=True)
+    c = sub.add_parser("cost")
+    c.add_argument("--duration", type=float, default=60.0)
+    c.add_argument("--pairs", type=int, default=2)
+    r = sub.add_parser("reference")
+    r.add_argument("--regular-duration", type=float, default=16.0)
+    r.add_argument("--irregular-duration", type=float, default=20.0)
+    r.add_argument("--cases", default=",".join([f"WR{i}" for i in range(1, 11)] + ["WIRR1", "WIRR2", "WIRR3"]))
+    args = p.parse_args(argv)
+    RESULTS.mkdir(exist_ok=True)
+    if args.what == "cost":
+        out = cost(args.duration, args.pairs)
+        (RESULTS / "nonlinear_waves.json").write_text(json.dumps(out, indent=1))
+    else:
+        cases = [s.strip() for s in args.cases.split(",") if s.strip()]
+        path = RESULTS / "nonlinear_reference.json"
+        ref = reference(args.regular_duration, args.irregular_duration, cases)
+        if path.exists():  # merge: cases run separately land in one file
+            old = json.loads(path.read_text())
+            old["cases"].update(ref["cases"])
+            ref = {**old, "wall_s": old.get("wall_s", 0.0) + ref["wall_s"]}
+        path.write_text(json.dumps(ref, indent=1))
+        write_doc_table(ref)
+        print(table(ref))
+
+
+if __name__ == "__main__":
+    main()
