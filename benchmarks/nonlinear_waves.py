@@ -4,6 +4,7 @@ Usage::
 
     python benchmarks/nonlinear_waves.py cost [--duration 60] [--pairs 2]
     python benchmarks/nonlinear_waves.py reference [--regular-duration 16] [--irregular-duration 20] [--cases WR1,WR10]
+    python benchmarks/nonlinear_waves.py doc      # the docs tables from the JSON files
 
 ``cost``: the moored 3x2 array (quasi-static mooring, the case's reference damping) in WR3 and in
 WIRR1 (256 components), ``run_case`` with ``wave_loads="linear"`` and ``"nonlinear"``, each compiled
@@ -94,13 +95,22 @@ def table(ref: dict) -> str:
     return "\n".join(rows) + f"\n\nSimulated time per run: {note} (statistics over each case's steady window).\n"
 
 
-def write_doc_table(ref: dict) -> None:
+def cost_table(out: dict) -> str:
+    rows = ["| case | components | linear [s] | nonlinear [s] | ratio (median of pairs) | target |", "| --- | --- | --- | --- | --- | --- |"]
+    for name, c in out["cases"].items():
+        rows.append(f"| {name} | {c['components']} | {statistics.median(c['run_s']['linear']):.1f} | "
+                    f"{statistics.median(c['run_s']['nonlinear']):.1f} | {c['median_ratio']:.2f} | <= {c['target_ratio']:g} |")
+    return "\n".join(rows) + (f"\n\n{out['duration_s']:g} s simulated per run, {out['pairs']} back-to-back pairs "
+                              "(`benchmarks/results/nonlinear_waves.json`).\n")
+
+
+def write_doc_table(text_block: str, marker: str = "table") -> None:
     text = DOC.read_text()
-    start, end = "<!-- table -->", "<!-- /table -->"
+    start, end = f"<!-- {marker} -->", f"<!-- /{marker} -->"
     if start in text and end in text:
         head, rest = text.split(start, 1)
         _, tail = rest.split(end, 1)
-        DOC.write_text(head + start + "\n" + table(ref) + end + tail)
+        DOC.write_text(head + start + "\n" + text_block + end + tail)
 
 
 def reference(regular_duration: float, irregular_duration: float, cases) -> dict:
@@ -124,11 +134,18 @@ def main(argv=None):
     r.add_argument("--regular-duration", type=float, default=16.0)
     r.add_argument("--irregular-duration", type=float, default=20.0)
     r.add_argument("--cases", default=",".join([f"WR{i}" for i in range(1, 11)] + ["WIRR1", "WIRR2", "WIRR3"]))
+    sub.add_parser("doc", help="regenerate the tables of docs/nonlinear-waves.md from the JSON files")
     args = p.parse_args(argv)
     RESULTS.mkdir(exist_ok=True)
+    if args.what == "doc":
+        for name, make, marker in (("nonlinear_reference.json", table, "table"), ("nonlinear_waves.json", cost_table, "cost")):
+            if (RESULTS / name).exists():
+                write_doc_table(make(json.loads((RESULTS / name).read_text())), marker)
+        return
     if args.what == "cost":
         out = cost(args.duration, args.pairs)
         (RESULTS / "nonlinear_waves.json").write_text(json.dumps(out, indent=1))
+        write_doc_table(cost_table(out), "cost")
     else:
         cases = [s.strip() for s in args.cases.split(",") if s.strip()]
         path = RESULTS / "nonlinear_reference.json"
@@ -138,7 +155,7 @@ def main(argv=None):
             old["cases"].update(ref["cases"])
             ref = {**old, "wall_s": old.get("wall_s", 0.0) + ref["wall_s"]}
         path.write_text(json.dumps(ref, indent=1))
-        write_doc_table(ref)
+        write_doc_table(table(ref))
         print(table(ref))
 
 

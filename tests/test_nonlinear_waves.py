@@ -348,3 +348,73 @@ def test_gradients_match_finite_differences_and_vmap_equals_loop(db):
     batched = jax.vmap(lambda b: loss(jnp.array([b, 1.0])))(blends)
     looped = np.array([float(loss(jnp.array([b, 1.0]))) for b in blends])
     assert np.allclose(np.asarray(batched), looped, rtol=1e-12, atol=0)
+
+
+def _pinkster_mean_surge(a, omega, k, h, x1, x3, x5, length, width, draft, n=48):
+    """Frequency-domain second-order mean surge force on a box from the incident-wave pressure alone
+    (Pinkster 1980's terms with the incident potential only), from complex first-order motions
+    (surge x1, heave x3, pitch x5 about the waterplane centre), head seas, the box at the origin:
+
+    * I, relative waterline: -1/2 rho g W sum_walls n_x <zeta_r^2>, zeta_r = eta - x3 + x5 x_w;
+    * III, motion through the pressure gradient: -W sum_walls n_x int <dX . grad p_I> dz over the mean wall,
+      dX = (x1 + x5 z, 0, x3 - x5 x_w);
+    * IV, rotation of the first-order keel force: <x5 F_z1>, F_z1 = W int [p_I - rho g (x3 - x5 x)] dx.
+
+    The quadratic-velocity term vanishes for a box in one regular wave (|grad Phi_I|^2 is the same on the
+    two walls) and is not in a linear-pressure model anyway; the hydrostatic second-order terms cancel
+    between the walls (symmetric box)."""
+    zg, wg = np.polynomial.legendre.leggauss(n)
+    z = 0.5 * draft * (zg - 1.0)
+    wz = 0.5 * draft * wg
+    f = np.cosh(k * (z + h)) / np.cosh(k * h)
+    fs = np.sinh(k * (z + h)) / np.cosh(k * h)
+    total = 0.0
+    for xw in (0.5 * length, -0.5 * length):
+        nx = np.sign(xw)
+        e = np.exp(-1j * k * xw)
+        zeta = a * e - x3 + x5 * xw
+        total += -0.5 * RHO * G * width * nx * 0.5 * abs(zeta) ** 2
+        px = -1j * k * RHO * G * a * f * e
+        pz = RHO * G * a * k * fs * e
+        dx, dz = x1 + x5 * z, x3 - x5 * xw
+        total += -width * nx * np.sum(wz * 0.5 * np.real(dx * np.conj(px) + dz * np.conj(pz)))
+    xg = 0.5 * length * zg
+    wx = 0.5 * length * wg
+    p1 = RHO * G * a * (np.cosh(k * (h - draft)) / np.cosh(k * h)) * np.exp(-1j * k * xg) - RHO * G * (x3 - x5 * xg)
+    fz1 = width * np.sum(wx * p1)
+    return total + 0.5 * np.real(x5 * np.conj(fz1))
+
+
+def _first_harmonic(t, x, omega):
+    basis = np.stack([np.cos(omega * t), np.sin(omega * t), np.ones_like(t)], axis=1)
+    c, *_ = np.linalg.lstsq(basis, x, rcond=None)
+    return c[0] - 1j * c[1]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("period", [0.9, 1.2, 1.55])
+def test_second_order_mean_force_matches_pinkster(db, box, period):
+    """A float held in surge, sway and yaw by stiff springs, free in heave and pitch (linear damping, no memory),
+    in a regular wave (H = 2 mm): the time-domain mean surge force of the nonlinear pressure load equals
+    Pinkster's second-order mean force from the incident pressure and the run's own first-order motions
+    within 3 %."""
+    from fpvjax.model import dof_spring
+    from fpvjax.sim import SolverSettings, simulate
+
+    spring = dof_spring(1, stiffness=[50.0, 50.0, 0.0, 0.0, 0.0, 0.05])
+    arr, model = _single_float(db, (spring,), damping=[0.0, 0.0, 0.4, 1e-4, 2e-4, 0.0])
+    wave = RegularWave(0.002, period)
+    fk, field = _fk_load(arr, db, wave)
+    model = _bind(model.with_forces(nonlinear_pressure(arr)), field)
+    n_per, n_win = 64, 5
+    duration = 12 * period
+    ts = duration - n_win * period + np.arange(n_win * n_per) * period / n_per
+    sim = simulate(model, fk, duration=duration, ts=ts, settings=SolverSettings(rtol=1e-10, atol=1e-13))
+    element = model.element("wave_loads.pressure")
+    fx = jax.vmap(lambda t, q: element(t, q, q * 0, None, model)[0][0, 0])(jnp.asarray(ts), jnp.asarray(sim.q))
+    td = float(jnp.mean(fx))
+    omega = 2 * np.pi / period
+    x1, x3, x5 = (_first_harmonic(ts, sim.q[:, 0, j], omega) for j in (0, 2, 4))
+    k = float(field.incident.wavenumber[0])
+    fd = _pinkster_mean_surge(0.001, omega, k, db.water_depth, x1, x3, x5, box["L"], box["W"], box["d"])
+    assert abs(td - fd) < 0.03 * abs(fd), (period, td, fd)
