@@ -27,6 +27,7 @@ from ..array import DOF_NAMES
 from ..model import DEFAULT_MOORING
 from . import _effects_flow as flow
 from . import _effects_lines as lines
+from . import _effects_nonlinear
 
 
 class EffectError(ValueError):
@@ -133,6 +134,7 @@ def register(*specs: EffectSpec) -> None:
 
 
 register(*list(_SPECS))
+register(*_effects_nonlinear.specs(EffectSpec))
 
 
 def effect_spec(name: str) -> EffectSpec:
