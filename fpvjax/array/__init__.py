@@ -11,6 +11,14 @@ from ._definition import (
     MooringLine as MooringLine,
     Rope as Rope,
 )
+from ._connectors import (
+    Fender as Fender,
+    Hinge as Hinge,
+    Link as Link,
+    hinge_line as hinge_line,
+    link_point as link_point,
+    shared_edge as shared_edge,
+)
 from ._lattice import (
     corner_holes as corner_holes,
     lattice_array as lattice_array,

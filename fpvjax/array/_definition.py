@@ -172,6 +172,8 @@ class ArrayDefinition:
     mooring_lines: tuple[MooringLine, ...] = ()
     environment: Environment = field(default_factory=Environment)
     scale: float = 1.0
+    #: hinges, links and fenders (:mod:`fpvjax.array._connectors`)
+    connectors: tuple = ()
 
     def __post_init__(self):
         self.validate()
@@ -279,6 +281,9 @@ class ArrayDefinition:
                 raise ArrayDefinitionError(f"mooring_lines: duplicate line name {m.name!r}.")
             seen.add(m.name)
             self._validate_line(m)
+        from ._connectors import validate_connectors
+
+        validate_connectors(self)
 
     def _validate_float_type(self, t: FloatType, env: Environment) -> None:
         where = f"float_types.{t.name}"

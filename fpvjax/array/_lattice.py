@@ -1,10 +1,12 @@
 """Builder for regular N x M lattices of identical rectangular floats.
 
-The pattern is the reference one: straight ropes between facing corner holes of
+The default pattern is the reference one: straight ropes between facing corner holes of
 neighbouring floats, an X of two diagonal ropes at every interior junction where
 four floats meet, and one mooring line from each of the four outer corners,
 running outwards in plan along the array diagonal and rising at a small angle
-to a pulley.  Floats are numbered row by row: row 1 is the upwave row (smallest x),
+to a pulley.  ``connectors="hinged"`` puts a hinge between neighbours along x
+instead (ropes along y, no diagonals), and ``fenders=True`` a fender on every
+facing edge.  Floats are numbered row by row: row 1 is the upwave row (smallest x),
 and within a row from -y to +y (``body1``, ``body2``, ...).
 """
 
@@ -12,7 +14,11 @@ from __future__ import annotations
 
 import math
 
+from ._connectors import Fender, Hinge
 from ._definition import ArrayDefinition, Environment, Float, FloatType, Hole, MooringLine, Rope
+
+#: ``lattice_array(connectors=...)``: the reference rope pattern, or hinges along x and ropes along y.
+CONNECTOR_PATTERNS = ("ropes", "hinged")
 
 #: Corner hole names: compass letters with x = east, y = north.
 CORNERS = ("sw", "se", "nw", "ne")
@@ -84,6 +90,10 @@ def lattice_array(
     environment: Environment | None = None,
     name: str | None = None,
     scale: float = 60.0,
+    connectors: str = "ropes",
+    fenders: bool = False,
+    hinge_properties: dict | None = None,
+    fender_properties: dict | None = None,
 ) -> ArrayDefinition:
     """A regular lattice of ``n_rows`` (along x) by ``n_cols`` (along y) floats.
 
@@ -96,9 +106,17 @@ def lattice_array(
         slack_offset: unstretched length = static hole distance - slack_offset [m].
         mooring: add the four corner mooring lines.
         mooring_rise_deg: angle of each line above the horizontal [deg].
+        connectors: ``"ropes"`` (straight and diagonal ropes, the reference pattern) or ``"hinged"``
+            (a hinge between neighbours along x, hinge line along y, and the straight ropes between
+            neighbours along y; no diagonals).
+        fenders: add a fender on every facing edge (along x and y).
+        hinge_properties, fender_properties: fields of :class:`~fpvjax.array.Hinge` /
+            :class:`~fpvjax.array.Fender` (stiffness, damping, ...) for every hinge / fender.
     """
     if n_rows < 1 or n_cols < 1:
         raise ValueError(f"lattice_array needs n_rows >= 1 and n_cols >= 1, got {n_rows} x {n_cols}.")
+    if connectors not in CONNECTOR_PATTERNS:
+        raise ValueError(f"connectors = {connectors!r} is unknown. Suggested solution: use one of {CONNECTOR_PATTERNS}.")
     ft = float_type or reference_float_type()
     px, py = ft.length + gap, ft.width + gap
     x0, y0 = -0.5 * (n_rows - 1) * px, -0.5 * (n_cols - 1) * py
@@ -109,23 +127,32 @@ def lattice_array(
     floats = tuple(
         Float(fname(r, c), ft.name, x0 + r * px, y0 + c * py) for r in range(n_rows) for c in range(n_cols)
     )
-    straight, diagonal = [], []
+    straight, diagonal, joints, facing = [], [], [], []
+    hinged = connectors == "hinged"
     for r in range(n_rows):
         for c in range(n_cols):
             a = fname(r, c)
             if r + 1 < n_rows:  # neighbour downwave: facing +x corners to -x corners
                 b = fname(r + 1, c)
-                straight += [(f"{a}.se", f"{b}.sw"), (f"{a}.ne", f"{b}.nw")]
+                facing.append((a, b))
+                if hinged:
+                    joints.append((a, b))
+                else:
+                    straight += [(f"{a}.se", f"{b}.sw"), (f"{a}.ne", f"{b}.nw")]
             if c + 1 < n_cols:  # neighbour towards +y
                 b = fname(r, c + 1)
+                facing.append((a, b))
                 straight += [(f"{a}.nw", f"{b}.sw"), (f"{a}.ne", f"{b}.se")]
-            if r + 1 < n_rows and c + 1 < n_cols:  # interior junction: an X
+            if not hinged and r + 1 < n_rows and c + 1 < n_cols:  # interior junction: an X
                 diagonal += [(f"{a}.ne", f"{fname(r + 1, c + 1)}.sw"), (f"{fname(r, c + 1)}.se", f"{fname(r + 1, c)}.nw")]
     ropes = [Rope(f"rope{i + 1}", "straight", a, b, stiffness=straight_stiffness, slack_offset=slack_offset)
              for i, (a, b) in enumerate(straight)]
     ropes += [Rope(f"rope{len(straight) + i + 1}", "diagonal", a, b, stiffness=diagonal_stiffness, slack_offset=slack_offset)
               for i, (a, b) in enumerate(diagonal)]
 
+    conn = [Hinge(f"hinge{i + 1}", a, b, **(hinge_properties or {})) for i, (a, b) in enumerate(joints)]
+    if fenders:
+        conn += [Fender(f"fender{i + 1}", a, b, **(fender_properties or {})) for i, (a, b) in enumerate(facing)]
     env = environment or Environment()
     lines = []
     if mooring:
@@ -155,4 +182,5 @@ def lattice_array(
         mooring_lines=tuple(lines),
         environment=env,
         scale=scale,
+        connectors=tuple(conn),
     )

@@ -10,6 +10,7 @@ Layout::
     [[floats]]                        # name, type, x, y
     [[ropes]]                         # name, kind, a, b, stiffness | ea, ...
     [[mooring_lines]]                 # name, fairlead, pulley, length, ...
+    [[connectors]]                    # name, kind = hinge | link | fender, a, b, ... (_connectors.py)
 
 Unknown keys are refused (a typo must not silently fall back to a default).
 """
@@ -25,6 +26,7 @@ from pathlib import Path
 
 import tomli_w
 
+from ._connectors import connector_from_dict
 from ._definition import (
     ArrayDefinition,
     ArrayDefinitionError,
@@ -36,7 +38,7 @@ from ._definition import (
     Rope,
 )
 
-_TOP_KEYS = {"name", "scale", "environment", "float_types", "floats", "ropes", "mooring_lines"}
+_TOP_KEYS = {"name", "scale", "environment", "float_types", "floats", "ropes", "mooring_lines", "connectors"}
 
 
 def _fields(cls) -> set[str]:
@@ -101,6 +103,7 @@ def array_from_dict(data: dict) -> ArrayDefinition:
         if "pulley" in m:
             m["pulley"] = _tuple3(m["pulley"], f"[[mooring_lines]] #{i + 1}.pulley")
         lines.append(_build(MooringLine, m, f"[[mooring_lines]] #{i + 1}"))
+    connectors = tuple(connector_from_dict(c, f"[[connectors]] #{i + 1}") for i, c in enumerate(data.get("connectors", [])))
     return ArrayDefinition(
         name=str(data.get("name", "array")),
         float_types=tuple(types),
@@ -109,6 +112,7 @@ def array_from_dict(data: dict) -> ArrayDefinition:
         mooring_lines=tuple(lines),
         environment=env,
         scale=float(data.get("scale", 1.0)),
+        connectors=connectors,
     )
 
 
@@ -132,7 +136,12 @@ def array_to_dict(array: ArrayDefinition) -> dict:
         "floats": [clean(f) for f in array.floats],
         "ropes": [clean(r) for r in array.ropes],
         "mooring_lines": [clean(m) for m in array.mooring_lines],
+        **({"connectors": [_nested_lists(clean(c)) for c in array.connectors]} if array.connectors else {}),
     }
+
+
+def _nested_lists(d: dict) -> dict:
+    return {k: [list(p) if isinstance(p, tuple) else p for p in v] if isinstance(v, list) else v for k, v in d.items()}
 
 
 def load_array(path: str | os.PathLike) -> ArrayDefinition:
@@ -149,7 +158,10 @@ def load_array(path: str | os.PathLike) -> ArrayDefinition:
         raise ArrayDefinitionError(f"array file {str(path)!r} does not exist.") from None
     except tomllib.TOMLDecodeError as err:
         raise ArrayDefinitionError(f"array file {str(path)!r} is not valid TOML: {err}") from None
-    return array_from_dict(data)
+    try:
+        return array_from_dict(data)
+    except ArrayDefinitionError as err:
+        raise ArrayDefinitionError(f"array file {str(path)!r}: {err}") from None
 
 
 def save_array(array: ArrayDefinition, path: str | os.PathLike) -> None:

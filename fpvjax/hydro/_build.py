@@ -89,8 +89,10 @@ def cache_key(array: ArrayDefinition, settings: HydroSettings) -> str:
     if settings.interaction != "neighbourhood":
         # the reach means nothing there: keep the keys of existing databases (the shipped one included)
         settings_dict.pop("cluster_reach")
+    array_dict = array_to_dict(array)
+    array_dict.pop("connectors", None)  # hinges, links and fenders do not change the hydrodynamics
     payload = {
-        "array": array_to_dict(array),
+        "array": array_dict,
         "settings": settings_dict,
         "capytaine": capytaine.__version__,
         "schema": SCHEMA_VERSION,

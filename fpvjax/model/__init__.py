@@ -29,3 +29,8 @@ from ._mooring_lm import (
     lumped_mass_mooring as lumped_mass_mooring,
     mooring_from_array as mooring_from_array,
 )
+from ._joint import Joints as Joints
+from ._hinge import Hinges as Hinges, hinges_from_array as hinges_from_array
+from ._link import Links as Links, links_from_array as links_from_array
+from ._fender import Fenders as Fenders, fenders_from_array as fenders_from_array
+from ._connect import connectors_from_array as connectors_from_array

@@ -96,3 +96,10 @@ class ForceElement(eqx.Module):
         """Tunable leaves, with ``where`` relative to this element."""
         return []
 
+    def check_outputs(self, t, outputs: dict) -> str | None:
+        """After a simulation: a message saying what went wrong (the simulation then fails with it), or None.
+
+        ``t`` (nt,) [s] and ``outputs`` (name -> (nt,) NumPy arrays) are the element output channels
+        (e.g. a fender whose edges went deeper than its stated penalty depth)."""
+        return None
+

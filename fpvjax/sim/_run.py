@@ -43,6 +43,9 @@ def force_elements(array: ArrayDefinition, *, mooring: str = "auto") -> tuple:
             from ..model import mooring_from_array
 
             elements.extend(mooring_from_array(array, model=None if mooring == "auto" else mooring))
+    from ..model import connectors_from_array
+
+    elements.extend(connectors_from_array(array))
     return tuple(elements)
 
 

@@ -322,6 +322,10 @@ def simulate(
             "parameters (negative mass or stiffness), a wave load outside the database, or tighten rtol/atol."
         )
     outputs = element_outputs(model, jnp.asarray(t_tension), tension)
+    for e in model.forces:
+        problem = e.check_outputs(t_tension, outputs)
+        if problem:
+            raise SimulationError(problem)
     eta = np.asarray(jax.vmap(load.elevation)(jnp.asarray(t_motion))) if load is not None else np.zeros_like(t_motion)
     return Simulation(t=t_motion, q=q, v=v, t_tension=t_tension, outputs=outputs, elevation=eta,
                       num_steps=int(steps), body_names=model.body_names)
