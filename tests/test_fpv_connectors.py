@@ -12,6 +12,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from fpv_pairs import pair as _pair
 
 from fpvjax.array import (
     ArrayDefinitionError,
@@ -25,36 +26,10 @@ from fpvjax.array import (
     save_array,
 )
 from fpvjax.model import (
-    RadiationFit,
-    assemble,
-    connectors_from_array,
     dof_spring,
     model_parameters,
 )
 from fpvjax.sim import SimulationError, SolverSettings, simulate
-
-
-def _pair_db(db):
-    """The 12-DOF database of floats body1 and body4 of the 3x2 (renamed body1, body2, centred at y = 0)."""
-    idx = np.r_[0:6, 18:24]
-    sub2 = lambda x: None if x is None else x[..., idx[:, None], idx[None, :]]
-    return dataclasses.replace(
-        db, body_names=("body1", "body2"), body_positions=np.array([[-0.0475, 0.0], [0.0475, 0.0]]),
-        added_mass=sub2(db.added_mass), radiation_damping=sub2(db.radiation_damping),
-        added_mass_inf=sub2(db.added_mass_inf), hydrostatic_stiffness=sub2(db.hydrostatic_stiffness),
-        inertia=sub2(db.inertia), excitation=db.excitation[..., idx], froude_krylov=db.froude_krylov[..., idx],
-        diffraction=db.diffraction[..., idx], mean_drift=None, mean_drift_total=None)
-
-
-NO_MEMORY = RadiationFit(a=np.array([[-1.0]]), b=np.zeros((1, 12)), c=np.zeros((12, 1)), order=1, error_damping=0.0,
-                         error_added_mass=0.0, max_real_pole=-1.0, passivity_margin=0.0, data_passivity_margin=0.0)
-
-
-def _pair(db, *connectors):
-    arr = lattice_array(2, 1, mooring=False, connectors="ropes")
-    arr = dataclasses.replace(arr, ropes=(), connectors=tuple(connectors))
-    return arr, assemble(arr, _pair_db(db), fit=NO_MEMORY, forces=connectors_from_array(arr))
-
 
 K_T, K_B, K_R = 2.0e3, 0.2, 0.02  # pin penalty [N/m], bending [N m/rad], spring about the line [N m/rad]
 

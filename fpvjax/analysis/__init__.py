@@ -2,7 +2,8 @@
 (and, for the comparison of two runs, on :class:`fpvjax.io.Run`).
 
 Time in s, signals in SI units. No JAX here: these run on test data and on simulation
-output alike, after the simulation.
+output alike, after the simulation (Dirlik's spectral fatigue and the periodogram are
+plain arithmetic, so they also run on JAX arrays, for gradients).
 """
 
 from ._compare import (
@@ -12,6 +13,26 @@ from ._compare import (
 from ._decay import (
     decay_analysis as decay_analysis,
     fit_linear_quadratic_damping as fit_linear_quadratic_damping,
+)
+from ._design import (
+    LOAD_SUFFIXES as LOAD_SUFFIXES,
+    design_statistics as design_statistics,
+    run_design_statistics as run_design_statistics,
+)
+from ._extremes import (
+    gumbel_mpm as gumbel_mpm,
+    most_probable_maximum as most_probable_maximum,
+    pot_weibull_mpm as pot_weibull_mpm,
+    rayleigh_mpm as rayleigh_mpm,
+    rice_mpm as rice_mpm,
+)
+from ._fatigue import (
+    contact_events as contact_events,
+    damage_equivalent_load as damage_equivalent_load,
+    dirlik_del as dirlik_del,
+    periodogram as periodogram,
+    rainflow_cycles as rainflow_cycles,
+    spectral_moments as spectral_moments,
 )
 from ._harmonic import (
     first_harmonic as first_harmonic,

@@ -73,4 +73,7 @@ def run_summary(run, *, window=None, period=None, static_tensions: dict | None =
                 snatch[element] = {k: s[k] for k in ("events", "max_peak_N", "max_rise_N_per_s")}
             else:
                 snatch[element] = {"events": 0, "max_peak_N": None, "max_rise_N_per_s": None}
-    return _clean({"channels": channels, "snatch": snatch})
+    from ._design import run_design_statistics
+
+    design = run_design_statistics(run, window=window)
+    return _clean({"channels": channels, "snatch": snatch, **({"design": design} if design else {})})

@@ -19,6 +19,7 @@ from ._connectors import (
     link_point as link_point,
     shared_edge as shared_edge,
 )
+from ._panels import Panels as Panels
 from ._lattice import (
     corner_holes as corner_holes,
     lattice_array as lattice_array,

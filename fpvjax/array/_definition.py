@@ -174,6 +174,8 @@ class ArrayDefinition:
     scale: float = 1.0
     #: hinges, links and fenders (:mod:`fpvjax.array._connectors`)
     connectors: tuple = ()
+    #: the solar panels for wind loads (:class:`fpvjax.array._panels.Panels`), or None
+    panels: object = None
 
     def __post_init__(self):
         self.validate()
@@ -284,6 +286,8 @@ class ArrayDefinition:
         from ._connectors import validate_connectors
 
         validate_connectors(self)
+        if self.panels is not None:
+            self.panels.validate()
 
     def _validate_float_type(self, t: FloatType, env: Environment) -> None:
         where = f"float_types.{t.name}"

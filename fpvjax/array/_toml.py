@@ -11,6 +11,7 @@ Layout::
     [[ropes]]                         # name, kind, a, b, stiffness | ea, ...
     [[mooring_lines]]                 # name, fairlead, pulley, length, ...
     [[connectors]]                    # name, kind = hinge | link | fender, a, b, ... (_connectors.py)
+    [panels]                          # area, tilt_deg, height, coefficients, shielding (_panels.py)
 
 Unknown keys are refused (a typo must not silently fall back to a default).
 """
@@ -27,6 +28,7 @@ from pathlib import Path
 import tomli_w
 
 from ._connectors import connector_from_dict
+from ._panels import Panels
 from ._definition import (
     ArrayDefinition,
     ArrayDefinitionError,
@@ -38,7 +40,7 @@ from ._definition import (
     Rope,
 )
 
-_TOP_KEYS = {"name", "scale", "environment", "float_types", "floats", "ropes", "mooring_lines", "connectors"}
+_TOP_KEYS = {"name", "scale", "environment", "float_types", "floats", "ropes", "mooring_lines", "connectors", "panels"}
 
 
 def _fields(cls) -> set[str]:
@@ -113,6 +115,7 @@ def array_from_dict(data: dict) -> ArrayDefinition:
         environment=env,
         scale=float(data.get("scale", 1.0)),
         connectors=connectors,
+        panels=_build(Panels, dict(data["panels"]), "[panels]") if "panels" in data else None,
     )
 
 
@@ -137,6 +140,7 @@ def array_to_dict(array: ArrayDefinition) -> dict:
         "ropes": [clean(r) for r in array.ropes],
         "mooring_lines": [clean(m) for m in array.mooring_lines],
         **({"connectors": [_nested_lists(clean(c)) for c in array.connectors]} if array.connectors else {}),
+        **({"panels": clean(array.panels)} if array.panels is not None else {}),
     }
 
 

@@ -25,7 +25,7 @@ from pathlib import Path
 
 from ..analysis import froude_scale
 
-KINDS = ("regular", "irregular", "decay")
+KINDS = ("regular", "irregular", "decay", "calm")
 #: Froude scale of the reference model.
 REFERENCE_SCALE = 60.0
 
@@ -49,6 +49,10 @@ class LoadCase:
         seed: random phases of the irregular realisation.
         quadratic_surge_damping: the reference study's calibrated surge damping per float [N/(m/s)^2].
         full_scale_period, full_scale_height: the prototype's figures [s], [m] (documentation; 0 if unknown).
+        wind_speed, wind_heading_deg: mean wind on the panels [m/s] and the direction it blows towards [deg];
+            wind_spectrum ``"none"``, ``"kaimal"`` or ``"npd"``; turbulence_intensity (Kaimal) [-];
+            wind_seed: the gust realisation.  current_speed [m/s], current_heading_deg [deg]: a uniform current.
+            Each has its own heading; a ``calm`` case has wind and current and no waves.
     """
 
     name: str
@@ -62,6 +66,13 @@ class LoadCase:
     quadratic_surge_damping: float = 0.0
     full_scale_period: float = 0.0
     full_scale_height: float = 0.0
+    wind_speed: float = 0.0
+    wind_heading_deg: float = 0.0
+    wind_spectrum: str = "none"
+    turbulence_intensity: float = 0.1
+    wind_seed: int = 0
+    current_speed: float = 0.0
+    current_heading_deg: float = 0.0
 
     def __post_init__(self):
         where = f"load case {self.name!r}"
@@ -69,11 +80,12 @@ class LoadCase:
             raise CaseError("a load case needs a non-empty name.")
         if self.kind not in KINDS:
             raise CaseError(f"{where}: kind must be one of {KINDS}, got {self.kind!r}.")
-        for field in ("wave_height", "wave_period", "duration", "gamma", "quadratic_surge_damping"):
+        for field in ("wave_height", "wave_period", "duration", "gamma", "quadratic_surge_damping", "wind_speed",
+                      "turbulence_intensity", "current_speed"):
             value = getattr(self, field)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
                 raise CaseError(f"{where}: {field} must be a finite number >= 0, got {value!r}.")
-        if self.kind != "decay" and (self.wave_height <= 0 or self.wave_period <= 0):
+        if self.is_wave and (self.wave_height <= 0 or self.wave_period <= 0):
             raise CaseError(f"{where}: a {self.kind} case needs wave_height > 0 [m] and wave_period > 0 [s].")
         if self.duration == 0:
             object.__setattr__(self, "duration", default_duration(self.kind, self.wave_period))
@@ -96,6 +108,21 @@ class LoadCase:
             return IrregularWave(self.wave_height, self.wave_period, gamma=self.gamma, heading_deg=self.heading_deg,
                                  seed=self.seed, ramp_duration=ramp_duration)
         return None
+
+    def wind(self):
+        """The case's :class:`fpvjax.waves.Wind` (None without wind)."""
+        from ..waves import Wind
+
+        if self.wind_speed == 0:
+            return None
+        return Wind(self.wind_speed, self.wind_heading_deg, spectrum=self.wind_spectrum,
+                    turbulence_intensity=self.turbulence_intensity, seed=self.wind_seed)
+
+    def current(self):
+        """The case's :class:`fpvjax.waves.Current` (None without current)."""
+        from ..waves import Current
+
+        return None if self.current_speed == 0 else Current(self.current_speed, self.current_heading_deg)
 
     def steady_window(self, duration: float | None = None) -> tuple[float, float]:
         """The analysis window: the last 10 periods of a regular run, the part after start-up otherwise."""
@@ -187,7 +214,8 @@ def case_from_dict(d: dict, where: str = "case") -> LoadCase:
     if scale != 1.0:
         d.setdefault("full_scale_height", d.get("wave_height", 0.0))
         d.setdefault("full_scale_period", d.get("wave_period", 0.0))
-        for key, quantity in (("wave_height", "length"), ("wave_period", "time"), ("duration", "time")):
+        for key, quantity in (("wave_height", "length"), ("wave_period", "time"), ("duration", "time"),
+                              ("wind_speed", "velocity"), ("current_speed", "velocity")):
             if key in d:
                 d[key] = froude_scale(float(d[key]), quantity, scale, direction="to_model")
     try:

@@ -90,7 +90,8 @@ def cache_key(array: ArrayDefinition, settings: HydroSettings) -> str:
         # the reach means nothing there: keep the keys of existing databases (the shipped one included)
         settings_dict.pop("cluster_reach")
     array_dict = array_to_dict(array)
-    array_dict.pop("connectors", None)  # hinges, links and fenders do not change the hydrodynamics
+    array_dict.pop("connectors", None)  # hinges, links, fenders and panels do not change the hydrodynamics
+    array_dict.pop("panels", None)
     payload = {
         "array": array_dict,
         "settings": settings_dict,

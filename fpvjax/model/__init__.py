@@ -34,3 +34,5 @@ from ._hinge import Hinges as Hinges, hinges_from_array as hinges_from_array
 from ._link import Links as Links, links_from_array as links_from_array
 from ._fender import Fenders as Fenders, fenders_from_array as fenders_from_array
 from ._connect import connectors_from_array as connectors_from_array
+from ._wind import PanelWind as PanelWind, panel_wind as panel_wind
+from ._current import CurrentDrag as CurrentDrag, current_drag as current_drag

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..analysis._design import CONNECTOR_SUFFIXES
 from ..array import DOF_NAMES, ArrayDefinition, default_array
 from ..cases import LoadCase, load_case
 from ..io import Run
@@ -61,12 +62,26 @@ def case_model(array: ArrayDefinition | None = None, case: LoadCase | str | None
     array = array or default_array()
     db = db if db is not None else load_database(array)
     elements = force_elements(array, mooring=mooring) if forces is None else tuple(forces)
+    if case is not None:
+        elements = elements + environment_elements(array, load_case(case))
     model = assemble(array, db, forces=elements)
     values = {}
     if case is not None:
         values.update(load_case(case).parameters())
     values.update(params or {})
     return set_parameters(model, values), db
+
+
+def environment_elements(array: ArrayDefinition, case: LoadCase, *, duration: float | None = None) -> tuple:
+    """The wind-on-panels and current elements of ``case`` on ``array`` (empty without wind and current)."""
+    from ..model import current_drag, panel_wind
+
+    out = []
+    if case.wind() is not None:
+        out.append(panel_wind(array, case.wind(), duration=float(duration or case.duration)))
+    if case.current() is not None:
+        out.append(current_drag(array, case.current()))
+    return tuple(out)
 
 
 @dataclass(frozen=True)
@@ -96,7 +111,7 @@ def simulation_to_run(sim: Simulation, q_static, *, case: LoadCase | None = None
         for j, dof in enumerate(DOF_NAMES):
             channels[f"body{i + 1}_{dof}"] = (sim.t, q[:, i, j])
     for name, x in sorted(sim.outputs.items(), key=lambda kv: _natural(kv[0])):
-        if name.endswith("_tension"):
+        if name.endswith(CONNECTOR_SUFFIXES):  # tensions, joint reactions, fender forces and gaps
             channels[name] = (sim.t_tension, np.asarray(x))
     channel_attrs = {}
     if case is not None and case.is_wave:

@@ -10,3 +10,10 @@ from ._waves import (
     irregular_components as irregular_components,
     wave_load as wave_load,
 )
+from ._wind import (
+    WIND_SPECTRA as WIND_SPECTRA,
+    Current as Current,
+    Wind as Wind,
+    kaimal_spectrum as kaimal_spectrum,
+    npd_spectrum as npd_spectrum,
+)
