@@ -28,6 +28,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from ._errors import ArrayDefinitionError
+
 CONNECTOR_KINDS = ("hinge", "link", "fender")
 
 
@@ -112,8 +114,6 @@ def shared_edge(array, a: str, b: str) -> SharedEdge | None:
 
 
 def _err(msg: str):
-    from ._definition import ArrayDefinitionError
-
     return ArrayDefinitionError(msg)
 
 

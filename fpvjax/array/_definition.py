@@ -19,11 +19,10 @@ import dataclasses
 import math
 from dataclasses import dataclass, field
 
+from ._connectors import validate_connectors
+from ._errors import ArrayDefinitionError
+
 DOF_NAMES = ("surge", "sway", "heave", "roll", "pitch", "yaw")
-
-
-class ArrayDefinitionError(ValueError):
-    """An array definition that cannot describe a physical array."""
 
 
 def _positive(value: float, where: str, unit: str) -> float:
@@ -283,8 +282,6 @@ class ArrayDefinition:
                 raise ArrayDefinitionError(f"mooring_lines: duplicate line name {m.name!r}.")
             seen.add(m.name)
             self._validate_line(m)
-        from ._connectors import validate_connectors
-
         validate_connectors(self)
         if self.panels is not None:
             self.panels.validate()

@@ -14,6 +14,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from ._errors import ArrayDefinitionError
+
 
 @dataclass(frozen=True)
 class Panels:
@@ -35,8 +37,6 @@ class Panels:
         return cd, cl
 
     def validate(self) -> None:
-        from ._definition import ArrayDefinitionError
-
         for key, unit in (("area", "m^2"), ("rho_air", "kg/m^3")):
             v = getattr(self, key)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):

@@ -1,6 +1,7 @@
 """The JAX time-domain model: assembly, equations of motion, force elements, parameters."""
 
-from ._assemble import assemble as assemble, radiation_fit as radiation_fit
+from ._assemble import (DEFAULT_MOORING as DEFAULT_MOORING, MOORING_MODELS as MOORING_MODELS, assemble as assemble,
+                        force_elements as force_elements, radiation_fit as radiation_fit)
 from ._excitation import HarmonicLoad as HarmonicLoad, SampledLoad as SampledLoad, ramp as ramp
 from ._forces import ForceElement as ForceElement, Param as Param
 from ._kinematics import (float_loads as float_loads, float_points as float_points, point_kinematics as point_kinematics,
@@ -16,10 +17,11 @@ from ._params import (
 from ._radiation import RadiationFit as RadiationFit, fit_radiation as fit_radiation
 from ._piece_radiation import PieceRadiation as PieceRadiation, piece_radiation as piece_radiation
 from ._piece_fit import piece_fits as piece_fits
-from ._ropes import Ropes as Ropes, ropes_from_array as ropes_from_array, smooth_ramp as smooth_ramp
+from ._ropes import Ropes as Ropes, ropes_from_array as ropes_from_array
+from ._smooth import smooth_ramp as smooth_ramp
 from ._spring import DofSpring as DofSpring, dof_spring as dof_spring
 from ._mooring_qs import QuasiStaticMooring as QuasiStaticMooring, quasi_static_mooring as quasi_static_mooring
-from ._units import UnitError as UnitError, parse_quantity as parse_quantity, unit_factor as unit_factor
+from .._units import UnitError as UnitError, parse_quantity as parse_quantity, unit_factor as unit_factor
 from ._catenary import solve_catenary as solve_catenary
 from ._line import LumpedLine as LumpedLine, line_dynamics as line_dynamics, make_line as make_line, static_shape as static_shape
 from ._mooring_lm import (

@@ -7,7 +7,6 @@ capytaine, xarray or file access happens inside the JAX kernels.
 from __future__ import annotations
 
 import hashlib
-import logging
 from importlib import resources
 from pathlib import Path
 
@@ -15,45 +14,30 @@ import jax.numpy as jnp
 import numpy as np
 
 from ..array import ArrayDefinition, default_array
-from ..hydro import HydroDatabase, cache_dir, load_database
+from ..hydro import HydroDatabase, cache_dir, load_database, radiation_pieces
+from ._connect import connectors_from_array
+from ._fit_io import load_fit, save_fit
 from ._model import Model, Radiation
+from ._mooring_lm import mooring_from_array
+from ._mooring_qs import quasi_static_mooring
+from ._piece_fit import piece_fits
+from ._piece_radiation import piece_radiation
 from ._radiation import RadiationFit, fit_radiation, real_modal_form
-
-LOG = logging.getLogger(__name__)
+from ._ropes import ropes_from_array
 
 SHIPPED_FIT = "upm_3x2_radiation.npz"
 #: ``assemble(..., radiation=...)``: one fit of the whole coupled kernel, or one per float's column.
 RADIATION_STRUCTURES = ("dense", "per-float")
 _MEMORY_CACHE: dict[str, RadiationFit] = {}
+#: ``assemble(..., mooring=...)``: how the array's mooring lines are modelled (see :func:`force_elements`).
+MOORING_MODELS = ("quasi-static", "lumped", "auto")
+#: The one mooring default of the package (``assemble``, ``run_case``, calibration, sweeps and the CLI).
+DEFAULT_MOORING = "quasi-static"
 
 
 def _fit_key(db: HydroDatabase, tolerance: float) -> str:
     # the tag names the fitting algorithm: change it whenever fit_radiation changes
     return hashlib.sha256(f"{db.checksum()}|{tolerance}|v3-passive".encode()).hexdigest()[:24]
-
-
-def _save_fit(fit: RadiationFit, path: Path, key: str) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(".tmp.npz")
-    summary = fit.summary()
-    np.savez(tmp, a=fit.a, b=fit.b, c=fit.c, key=key, **{k: np.asarray(v) for k, v in summary.items()})
-    tmp.replace(path)
-
-
-def _load_fit(path: Path, key: str) -> RadiationFit | None:
-    try:
-        with np.load(path) as f:
-            if str(f["key"]) != key:
-                return None
-            return RadiationFit(
-                a=f["a"], b=f["b"], c=f["c"], order=int(f["order"]),
-                error_damping=float(f["error_damping"]), error_added_mass=float(f["error_added_mass"]),
-                max_real_pole=float(f["max_real_pole"]), passivity_margin=float(f["passivity_margin"]),
-                data_passivity_margin=float(f["data_passivity_margin"]),
-            )
-    except (OSError, KeyError, ValueError) as err:
-        LOG.warning("radiation fit cache %s unreadable (%s); refitting", path, err)
-        return None
 
 
 def radiation_fit(db: HydroDatabase, *, tolerance: float = 0.03) -> RadiationFit:
@@ -66,12 +50,12 @@ def radiation_fit(db: HydroDatabase, *, tolerance: float = 0.03) -> RadiationFit
     fit = None
     for path in (shipped, cached):
         if path.exists():
-            fit = _load_fit(path, key)
+            fit = load_fit(path, key)
             if fit is not None:
                 break
     if fit is None:
         fit = fit_radiation(db.omega, db.added_mass, db.radiation_damping, db.added_mass_inf, tolerance=tolerance)
-        _save_fit(fit, cached, key)
+        save_fit(fit, cached, key)
     _MEMORY_CACHE[key] = fit
     return fit
 
@@ -82,6 +66,26 @@ def _radiation_module(fit: RadiationFit) -> Radiation:
     return Radiation(pair_sigma=f64(sigma), pair_omega=f64(omega), real_poles=f64(real), b=f64(b), c=f64(c))
 
 
+def force_elements(array: ArrayDefinition, *, mooring: str = DEFAULT_MOORING) -> tuple:
+    """The force elements ``array`` defines: its connecting ropes, its mooring lines, then its hinges, links
+    and fenders.
+
+    ``mooring``: ``"quasi-static"`` (massless straight line in series with its spring),
+    ``"lumped"`` (lumped-mass lines), or ``"auto"`` (each line as its definition's
+    ``model`` field says; quasi-static lines then carry their catenary sag).
+    """
+    if mooring not in MOORING_MODELS:
+        raise ValueError(f"mooring = {mooring!r} is unknown. Suggested solution: use one of {MOORING_MODELS}.")
+    elements = [ropes_from_array(array)] if array.ropes else []
+    if array.mooring_lines:
+        if mooring == "quasi-static":
+            elements.append(quasi_static_mooring(array))
+        else:
+            elements.extend(mooring_from_array(array, model=None if mooring == "auto" else mooring))
+    elements.extend(connectors_from_array(array))  # hinges, links, fenders
+    return tuple(elements)
+
+
 def assemble(
     array: ArrayDefinition | None = None,
     db: HydroDatabase | None = None,
@@ -90,17 +94,23 @@ def assemble(
     fit_tolerance: float = 0.03,
     damping_linear=None,
     damping_quadratic=None,
-    forces: tuple = (),
+    forces: tuple | None = None,
+    extra_forces: tuple = (),
+    mooring: str = DEFAULT_MOORING,
     radiation: str = "dense",
 ) -> Model:
-    """Build the JAX model of ``array`` (default: the reference 3x2) from its database.
+    """Build the whole JAX model of ``array`` (default: the reference 3x2) from its database:
+    floats, radiation memory, connectors and mooring.
 
     Args:
         array: the array definition.
         db: its hydrodynamic database (default: loaded for ``array``).
         fit: a radiation fit (default: fitted/cached for ``db``; ``radiation="dense"`` only).
         damping_linear, damping_quadratic: (nb, 6) other damping (default zero).
-        forces: force elements to include (ropes, lines, effects).
+        forces: the force elements (default: the array's own, :func:`force_elements`;
+            ``()`` for the floats alone).
+        extra_forces: elements added after ``forces`` (e.g. discovered effects).
+        mooring: the mooring line model of the default ``forces`` (:data:`MOORING_MODELS`).
         radiation: ``"dense"`` (one state-space fit of the whole coupled kernel) or
             ``"per-float"`` (the kernel as a sum of small passive pieces: each float
             alone for an ``interaction="none"`` database, rectangles of neighbours for
@@ -115,6 +125,7 @@ def assemble(
         raise ValueError("fit= is a fit of the whole kernel, used by radiation='dense' only. "
                          "Suggested solution: drop fit=, or assemble with radiation='dense'.")
     array = array or default_array()
+    forces = (force_elements(array, mooring=mooring) if forces is None else tuple(forces)) + tuple(extra_forces)
     db = db if db is not None else load_database(array)
     if tuple(db.body_names) != array.float_names:
         raise ValueError(
@@ -126,10 +137,6 @@ def assemble(
         memory = _radiation_module(fit or radiation_fit(db, tolerance=fit_tolerance))
         block_mass = block_stiffness = False
     else:
-        from ..hydro import radiation_pieces
-        from ._piece_fit import piece_fits
-        from ._piece_radiation import piece_radiation
-
         pieces = radiation_pieces(array, db)
         memory = piece_radiation([m for m, _, _ in pieces], piece_fits(db.omega, pieces, tolerance=fit_tolerance))
         block_mass, block_stiffness = (not _cross_float_terms(x, nb) for x in (db.added_mass_inf, db.hydrostatic_stiffness))
@@ -147,7 +154,7 @@ def assemble(
         radiation=memory,
         damping_linear=f64(np.zeros((nb, 6)) if damping_linear is None else damping_linear),
         damping_quadratic=f64(np.zeros((nb, 6)) if damping_quadratic is None else damping_quadratic),
-        forces=tuple(forces),
+        forces=forces,
         rho=f64(array.environment.rho),
         g=f64(array.environment.g),
         block_mass=block_mass,

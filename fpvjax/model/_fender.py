@@ -32,7 +32,7 @@ from ..array import ArrayDefinition, shared_edge
 from ._forces import ForceElement, Param
 from ._joint import scatter_loads
 from ._kinematics import _gather, float_points, rotation_matrix
-from ._ropes import smooth_ramp, smooth_step
+from ._smooth import smooth_ramp, smooth_step
 
 POINTS_PER_FENDER = 2
 
