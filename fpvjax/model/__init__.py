@@ -38,3 +38,5 @@ from ._fender import Fenders as Fenders, fenders_from_array as fenders_from_arra
 from ._connect import connectors_from_array as connectors_from_array
 from ._wind import PanelWind as PanelWind, panel_wind as panel_wind
 from ._current import CurrentDrag as CurrentDrag, current_drag as current_drag
+from ._anchored import (AnchoredMooring as AnchoredMooring, anchored_mooring as anchored_mooring,
+                        solve_anchored_catenary as solve_anchored_catenary)
