@@ -21,7 +21,7 @@ CASES = [  # (X, Z, L, EA, w): resting on the seabed (stiff, elastic, chain-like
 
 @pytest.mark.parametrize("x, z, length, ea, w", CASES)
 def test_anchored_catenary_matches_moorpy(x, z, length, ea, w):
-    fah, fav, fbh, fbv, info = catenary(x, z, length, ea, w, CB=0, depth=z)
+    fah, fav, fbh, fbv, _ = catenary(x, z, length, ea, w, CB=0, depth=z)
     h, vf = solve_anchored_catenary(x, z, length, ea, w)
     assert float(h) == pytest.approx(abs(fbh), rel=5e-3)
     assert float(vf) == pytest.approx(abs(fbv), rel=5e-3)

@@ -55,7 +55,7 @@ def solve_anchored_catenary(span_x, span_z, length, ea, w, *, iterations: int = 
     """
     args = (span_x, span_z, length, ea, w)
     frozen = jax.lax.stop_gradient(args)
-    sx, sz, ln, e, ww = frozen
+    _, sz, ln, e, ww = frozen
     # guess: the suspended part of an inextensible line just reaching the fairlead with H = w Z
     h0 = jnp.maximum(ww * sz, 1e-6 * e)
     ls0 = jnp.minimum(ln, jnp.sqrt(sz * sz + 2.0 * sz * h0 / ww))
