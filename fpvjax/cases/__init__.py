@@ -12,3 +12,9 @@ from ._cases import (
     load_cases as load_cases,
 )
 from ._scale_run import scale_run as scale_run
+from ._hinged_example import (
+    corner_anchor_lines as corner_anchor_lines,
+    full_scale_pontoon as full_scale_pontoon,
+    hinged_array as hinged_array,
+    hinged_cases as hinged_cases,
+)

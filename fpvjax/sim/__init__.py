@@ -12,6 +12,7 @@ from ._statics import static_equilibrium as static_equilibrium, static_residual 
 from ._run import (
     CaseRun as CaseRun,
     case_model as case_model,
+    environment_elements as environment_elements,
     run_case as run_case,
     simulation_to_run as simulation_to_run,
 )
