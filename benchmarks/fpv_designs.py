@@ -33,6 +33,7 @@ import sys
 import time
 from pathlib import Path
 
+import diffrax
 import jax
 
 jax.config.update("jax_enable_x64", True)
@@ -82,7 +83,7 @@ def timed_run(model, load, duration):
     def run():
         ys, result, steps = solve(model, load, y0, ts, float(duration), SETTINGS, max_steps)
         jax.block_until_ready(ys)
-        return int(result), int(steps)
+        return bool(result == diffrax.RESULTS.successful), int(steps)
 
     s = time.perf_counter()
     first = run()
@@ -101,7 +102,7 @@ def size_row(n_rows, n_cols, duration):
         run, (result, steps), first = timed_run(model, load, duration)
         out[f"{pattern}_compile_and_first_s"] = first
         out[f"{pattern}_steps"] = steps
-        out[f"{pattern}_result"] = result
+        out[f"{pattern}_successful"] = result
         runs[pattern] = run
     ta, tb = [], []
     for i in range(REPEATS):

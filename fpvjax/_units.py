@@ -43,12 +43,13 @@ _TABLE: dict[str, tuple[tuple[float, float], tuple[int, int, int, int]]] = {
     "rad": ((1.0, 1.0), _RAD), "deg": ((math.pi / 180.0, 1.0), _RAD),
     "Hz": ((1.0, 1.0), (0, 0, -1, 0)), "J": ((1.0, 1.0), (1, 2, -2, 0)), "W": ((1.0, 1.0), (1, 2, -3, 0)),
     "Pa": ((1.0, 1.0), (1, -1, -2, 0)), "-": ((1.0, 1.0), _ONE), "1": ((1.0, 1.0), _ONE),
+    "N m": ((1.0, 1.0), (1, 2, -2, 0)), "kN m": ((1000.0, 1.0), (1, 2, -2, 0)),
 }
 #: Quantity -> {unit: (num, den)} accepted in measured-run files.  The SI unit is first.
 UNITS: dict[str, dict[str, tuple[float, float]]] = {
     quantity: {u: _TABLE[u][0] for u in names}
     for quantity, names in (("length", ("m", "mm", "cm")), ("angle", ("rad", "deg")), ("force", ("N", "kN", "mN")),
-                            ("time", ("s", "ms")))
+                            ("time", ("s", "ms")), ("moment", ("N m", "kN m")))
 }
 #: Quantity -> its SI unit.
 SI_UNITS: dict[str, str] = {q: next(iter(u)) for q, u in UNITS.items()}

@@ -151,3 +151,22 @@ def test_gradient_of_a_hinge_fatigue_del_matches_central_differences(db):
     fd = (8 * (f[1] - f[-1]) - (f[2] - f[-2])) / (12 * h)
     assert abs(g) * k0 > 0.1 * f[1]  # a real sensitivity: 1 % more spring changes the DEL by more than 0.1 %
     assert g == pytest.approx(fd, rel=1e-3)
+
+
+def test_run_summary_reports_design_statistics_of_every_connector_load():
+    """The summary behind ``simulate --json``: a rope tension (a sine of range 2 N about 5 N at 1 Hz) gets its DEL
+    (1 Hz reference cycles: the range itself) and MPM (Rice: 5 N + 1 N for a sine); a fender force its contacts."""
+    from fpvjax.analysis import run_summary
+    from fpvjax.io import Run
+
+    t = np.arange(0.0, 60.0 + 1e-9, 1.0 / 64.0)
+    tension = 5.0 + np.cos(2 * np.pi * t)
+    force = np.maximum(np.sin(2 * np.pi * 0.25 * t), 0.0)  # 15 contacts in 60 s
+    gap = -force
+    run = Run(channels={"rope1_tension": (t, tension), "fender1_force": (t, force), "fender1_gap": (t, gap),
+                        "hinge1_moment_x": (t, 2.0 * np.cos(2 * np.pi * 0.5 * t))}, attrs={"kind": "irregular"})
+    design = run_summary(run)["design"]
+    assert design["rope1_tension"]["del"] == pytest.approx(2.0, rel=1e-9)
+    assert design["hinge1_moment_x"]["del"] == pytest.approx(4.0 * 0.5 ** (1 / 3), rel=1e-3)  # 30 cycles over 60
+    assert design["fender1_force"]["contact_events"] == 15
+    assert "fender1_gap" not in design

@@ -140,7 +140,7 @@ def test_one_unit_table_for_files_and_parameter_values():
     from fpvjax.model import UnitError as ParameterUnitError, parse_quantity
 
     assert ParameterUnitError is UnitError
-    si = {"length": "m", "angle": "rad", "force": "N", "time": "s"}
+    si = {"length": "m", "angle": "rad", "force": "N", "time": "s", "moment": "N m"}
     for quantity, table in UNITS.items():
         for unit, (num, den) in table.items():  # a file's factor is the parameter parser's, to the last bit
             assert parse_quantity(f"1 {unit}", si[quantity]) == num / den

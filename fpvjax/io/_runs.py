@@ -41,12 +41,18 @@ CHANNEL_PATTERNS: tuple[tuple[str, str], ...] = (
     (rf"line{_IDX}_tension", "force"),
     (rf"rope{_IDX}_tension", "force"),
     (r"wave_elevation", "length"),
+    # connectors (fpvjax.model: hinges, links, fenders, anchored lines), named as in the array file
+    (r"[a-z][a-z0-9]*_force(_[xyz])?", "force"),
+    (r"[a-z][a-z0-9]*_moment_[xyz]", "moment"),
+    (r"[a-z][a-z0-9]*_gap", "length"),
+    (r"[a-z][a-z0-9]*_tension", "force"),
 )
 _PATTERN_HELP = (
     "body{i}_surge|sway|heave [m], body{i}_roll|pitch|yaw [rad], line{j}_tension [N], "
-    "rope{k}_tension [N], wave_elevation [m] (i, j, k = 1, 2, ...)"
+    "rope{k}_tension [N], wave_elevation [m] (i, j, k = 1, 2, ...); connector channels <name>_force[_x|y|z] [N], "
+    "<name>_moment_x|y|z [N m], <name>_gap [m], <name>_tension [N]"
 )
-KINDS = ("regular", "irregular", "decay")
+KINDS = ("regular", "irregular", "decay", "calm")
 _POSITIVE_ATTRS = {"wave_height": "m", "wave_period": "s", "scale": "-"}
 
 
