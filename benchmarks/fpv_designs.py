@@ -45,9 +45,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _machine import code_info, loadavg, machine_info  # noqa: E402
 
 from fpvjax.analysis import dirlik_del, periodogram, run_design_statistics, spectral_moments  # noqa: E402
-from fpvjax.cases import corner_anchor_lines, hinged_array, hinged_cases  # noqa: E402
+from fpvjax.cases import hinged_array, hinged_cases  # noqa: E402
 from fpvjax.hydro import HydroSettings, load_database  # noqa: E402
-from fpvjax.model import anchored_mooring, assemble, force_elements, set_parameters  # noqa: E402
+from fpvjax.model import assemble, force_elements, set_parameters  # noqa: E402
 from fpvjax.sim import SolverSettings, environment_elements, simulate, simulation_to_run  # noqa: E402
 from fpvjax.sim._simulate import solve  # noqa: E402
 from fpvjax.waves import wave_load  # noqa: E402
@@ -70,7 +70,9 @@ def build(n_rows, n_cols, pattern="hinged", case=None):
         arr = ref.replace(panels=arr.panels)
     case = case or hinged_cases()[0]
     db = load_database(arr, HYDRO, progress=False)
-    elements = force_elements(arr) + (anchored_mooring(arr, corner_anchor_lines(arr)),) + environment_elements(arr, case)
+    if pattern == "ropes":
+        arr = arr.replace(anchor_lines=hinged_array(n_rows, n_cols).anchor_lines)
+    elements = force_elements(arr) + environment_elements(arr, case)
     model = assemble(arr, db, forces=elements, radiation="per-float")
     return arr, db, model, case
 

@@ -59,3 +59,18 @@ def test_mooring_element_pulls_towards_the_anchor(db):
     with pytest.raises(ValueError, match="weight must be a positive number"):
         anchored_mooring(arr, [{"name": "a", "fairlead": "body1.sw", "anchor": anchor, "length": 14.0, "ea": 1e4,
                                 "weight": -1.0}])
+
+
+def test_anchor_lines_are_array_data(tmp_path):
+    from fpvjax.array import AnchorLine, ArrayDefinitionError, load_array, save_array
+    from fpvjax.cases import hinged_array
+    from fpvjax.model import force_elements
+
+    arr = hinged_array(2, 2)
+    assert len(arr.anchor_lines) == 4
+    save_array(arr, tmp_path / "h.toml")
+    assert load_array(tmp_path / "h.toml") == arr
+    assert [e.name for e in force_elements(arr)] == ["ropes", "anchors", "hinges", "fenders"]
+    bad = AnchorLine("a1", "body1.sw", (0.0, 0.0, -40.0), 30.0, 1e8, 1e3)
+    with pytest.raises(ArrayDefinitionError, match=r"anchor_lines\[a1\]\.anchor z = -40.0 m lies below the seabed"):
+        arr.replace(anchor_lines=(bad,))

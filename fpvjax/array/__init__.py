@@ -20,6 +20,7 @@ from ._connectors import (
     shared_edge as shared_edge,
 )
 from ._panels import Panels as Panels
+from ._anchors import AnchorLine as AnchorLine
 from ._lattice import (
     corner_holes as corner_holes,
     lattice_array as lattice_array,

@@ -19,6 +19,7 @@ import dataclasses
 import math
 from dataclasses import dataclass, field
 
+from ._anchors import validate_anchor_lines
 from ._connectors import validate_connectors
 from ._errors import ArrayDefinitionError
 
@@ -175,6 +176,8 @@ class ArrayDefinition:
     connectors: tuple = ()
     #: the solar panels for wind loads (:class:`fpvjax.array._panels.Panels`), or None
     panels: object = None
+    #: anchored catenary lines (:class:`fpvjax.array._anchors.AnchorLine`)
+    anchor_lines: tuple = ()
 
     def __post_init__(self):
         self.validate()
@@ -285,6 +288,7 @@ class ArrayDefinition:
         validate_connectors(self)
         if self.panels is not None:
             self.panels.validate()
+        validate_anchor_lines(self)
 
     def _validate_float_type(self, t: FloatType, env: Environment) -> None:
         where = f"float_types.{t.name}"

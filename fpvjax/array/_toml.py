@@ -12,6 +12,7 @@ Layout::
     [[mooring_lines]]                 # name, fairlead, pulley, length, ...
     [[connectors]]                    # name, kind = hinge | link | fender, a, b, ... (_connectors.py)
     [panels]                          # area, tilt_deg, height, coefficients, shielding (_panels.py)
+    [[anchor_lines]]                  # name, fairlead, anchor, length, ea, weight (_anchors.py)
 
 Unknown keys are refused (a typo must not silently fall back to a default).
 """
@@ -27,6 +28,7 @@ from pathlib import Path
 
 import tomli_w
 
+from ._anchors import AnchorLine
 from ._connectors import connector_from_dict
 from ._panels import Panels
 from ._definition import (
@@ -40,7 +42,7 @@ from ._definition import (
     Rope,
 )
 
-_TOP_KEYS = {"name", "scale", "environment", "float_types", "floats", "ropes", "mooring_lines", "connectors", "panels"}
+_TOP_KEYS = {"name", "scale", "environment", "float_types", "floats", "ropes", "mooring_lines", "connectors", "panels", "anchor_lines"}
 
 
 def _fields(cls) -> set[str]:
@@ -116,6 +118,9 @@ def array_from_dict(data: dict) -> ArrayDefinition:
         scale=float(data.get("scale", 1.0)),
         connectors=connectors,
         panels=_build(Panels, dict(data["panels"]), "[panels]") if "panels" in data else None,
+        anchor_lines=tuple(_build(AnchorLine, {**a, **({"anchor": _tuple3(a["anchor"], f"[[anchor_lines]] #{i + 1}.anchor")}
+                                                    if "anchor" in a else {})}, f"[[anchor_lines]] #{i + 1}")
+                           for i, a in enumerate(data.get("anchor_lines", []))),
     )
 
 
@@ -141,6 +146,7 @@ def array_to_dict(array: ArrayDefinition) -> dict:
         "mooring_lines": [clean(m) for m in array.mooring_lines],
         **({"connectors": [_nested_lists(clean(c)) for c in array.connectors]} if array.connectors else {}),
         **({"panels": clean(array.panels)} if array.panels is not None else {}),
+        **({"anchor_lines": [clean(a) for a in array.anchor_lines]} if array.anchor_lines else {}),
     }
 
 

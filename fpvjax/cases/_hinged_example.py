@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import math
 
-from ..array import Environment, FloatType, Panels, corner_holes, lattice_array, reference_float_type
+from ..array import AnchorLine, Environment, FloatType, Panels, corner_holes, lattice_array, reference_float_type
 from ._cases import LoadCase
 
 SCALE = 60.0
@@ -46,7 +46,8 @@ def hinged_array(n_rows: int = 10, n_cols: int = 10, *, hinge_stiffness: float =
                               bending_damping=0.02 * hinge_bending, rotational_damping=0.02 * hinge_rotational),
         fender_properties=dict(stiffness=fender_stiffness, damping=fender_damping, max_penetration=0.25,
                                smoothing=2e-3, height=0.0))
-    return arr.replace(panels=Panels(area=8.0, tilt_deg=12.0, height=1.0, shielding=0.5))
+    arr = arr.replace(panels=Panels(area=8.0, tilt_deg=12.0, height=1.0, shielding=0.5))
+    return arr.replace(anchor_lines=tuple(AnchorLine(**ln) for ln in corner_anchor_lines(arr)))
 
 
 def corner_anchor_lines(array, *, reach: float = 40.0, slack: float = 6.0, ea: float = 5.0e8, weight: float = 1.0e3):

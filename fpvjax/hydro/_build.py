@@ -93,6 +93,7 @@ def cache_key(array: ArrayDefinition, settings: HydroSettings) -> str:
     array_dict = array_to_dict(array)
     array_dict.pop("connectors", None)  # hinges, links, fenders and panels do not change the hydrodynamics
     array_dict.pop("panels", None)
+    array_dict.pop("anchor_lines", None)
     payload = {
         "array": array_dict,
         "settings": settings_dict,

@@ -6,6 +6,7 @@ capytaine, xarray or file access happens inside the JAX kernels.
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 from importlib import resources
 from pathlib import Path
@@ -15,6 +16,7 @@ import numpy as np
 
 from ..array import ArrayDefinition, default_array
 from ..hydro import HydroDatabase, cache_dir, load_database, radiation_pieces
+from ._anchored import anchored_mooring
 from ._connect import connectors_from_array
 from ._fit_io import load_fit, save_fit
 from ._model import Model, Radiation
@@ -67,8 +69,8 @@ def _radiation_module(fit: RadiationFit) -> Radiation:
 
 
 def force_elements(array: ArrayDefinition, *, mooring: str = DEFAULT_MOORING) -> tuple:
-    """The force elements ``array`` defines: its connecting ropes, its mooring lines, then its hinges, links
-    and fenders.
+    """The force elements ``array`` defines: its connecting ropes, its mooring lines, its anchored lines
+    (``anchors``), then its hinges, links and fenders.
 
     ``mooring``: ``"quasi-static"`` (massless straight line in series with its spring),
     ``"lumped"`` (lumped-mass lines), or ``"auto"`` (each line as its definition's
@@ -82,6 +84,8 @@ def force_elements(array: ArrayDefinition, *, mooring: str = DEFAULT_MOORING) ->
             elements.append(quasi_static_mooring(array))
         else:
             elements.extend(mooring_from_array(array, model=None if mooring == "auto" else mooring))
+    if array.anchor_lines:  # anchored catenaries with seabed contact
+        elements.append(anchored_mooring(array, [dataclasses.asdict(a) for a in array.anchor_lines]))
     elements.extend(connectors_from_array(array))  # hinges, links, fenders
     return tuple(elements)
 
