@@ -98,7 +98,7 @@ def size_row(n_rows, n_cols, duration):
     runs = {}
     for pattern in ("hinged", "ropes"):
         s = time.perf_counter()
-        arr, db, model, case = build(n_rows, n_cols, pattern)
+        _, db, model, case = build(n_rows, n_cols, pattern)
         out[f"{pattern}_build_s"] = time.perf_counter() - s
         load = wave_load(case.wave(), db, duration=duration)
         run, (result, steps), first = timed_run(model, load, duration)
@@ -121,7 +121,7 @@ def size_row(n_rows, n_cols, duration):
 
 
 def design_summary(n_rows, n_cols, duration):
-    arr, db, model, case = build(n_rows, n_cols)
+    _, db, model, case = build(n_rows, n_cols)
     load = wave_load(case.wave(), db, duration=duration)
     sim = simulate(model, load, duration=duration, settings=SETTINGS, tension_rate=10.0, motion_rate=2.0)
     run = simulation_to_run(sim, None)
@@ -138,7 +138,7 @@ def design_summary(n_rows, n_cols, duration):
 
 def design_gradient(duration):
     """d(Dirlik DEL of the worst hinge moment)/d(hinge rotational stiffness) on the 2x3 array, and one step."""
-    arr, db, model, case = build(2, 3)
+    _, db, model, case = build(2, 3)
     load = wave_load(case.wave(), db, duration=duration)
     dt = 0.25
     ts = jnp.arange(0.25 * duration, duration, dt)

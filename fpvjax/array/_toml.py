@@ -30,7 +30,6 @@ import tomli_w
 
 from ._anchors import AnchorLine
 from ._connectors import connector_from_dict
-from ._panels import Panels
 from ._definition import (
     ArrayDefinition,
     ArrayDefinitionError,
@@ -41,6 +40,7 @@ from ._definition import (
     MooringLine,
     Rope,
 )
+from ._panels import Panels
 
 _TOP_KEYS = {"name", "scale", "environment", "float_types", "floats", "ropes", "mooring_lines", "connectors", "panels", "anchor_lines"}
 
