@@ -27,7 +27,7 @@ def design_statistics(t, x, *, slope: float = 3.0, reference_frequency: float = 
     try:
         mpm = most_probable_maximum(t, x, duration=duration)
     except ValueError:  # too few cycles for a tail fit: no MPM rather than a guess
-        mpm = {"value": None, "method": "insufficient-cycles", "duration_s": duration}
+        mpm = {"value": None, "method": "insufficient-cycles", "duration_s": record if duration is None else duration}
     return {"del": damage_equivalent_load(x, slope=slope, reference_cycles=n_eq), "slope": float(slope),
             "reference_cycles": n_eq, "mpm": mpm["value"], "mpm_method": mpm["method"], "mpm_duration_s": mpm["duration_s"]}
 
