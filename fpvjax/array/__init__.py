@@ -11,6 +11,16 @@ from ._definition import (
     MooringLine as MooringLine,
     Rope as Rope,
 )
+from ._connectors import (
+    Fender as Fender,
+    Hinge as Hinge,
+    Link as Link,
+    hinge_line as hinge_line,
+    link_point as link_point,
+    shared_edge as shared_edge,
+)
+from ._panels import Panels as Panels
+from ._anchors import AnchorLine as AnchorLine
 from ._lattice import (
     corner_holes as corner_holes,
     lattice_array as lattice_array,

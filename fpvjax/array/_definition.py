@@ -20,12 +20,11 @@ import math
 from dataclasses import dataclass, field
 
 from .._text import plain_text
+from ._anchors import validate_anchor_lines
+from ._connectors import validate_connectors
+from ._errors import ArrayDefinitionError
 
 DOF_NAMES = ("surge", "sway", "heave", "roll", "pitch", "yaw")
-
-
-class ArrayDefinitionError(ValueError):
-    """An array definition that cannot describe a physical array."""
 
 
 def _positive(value: float, where: str, unit: str) -> float:
@@ -174,6 +173,12 @@ class ArrayDefinition:
     mooring_lines: tuple[MooringLine, ...] = ()
     environment: Environment = field(default_factory=Environment)
     scale: float = 1.0
+    #: hinges, links and fenders (:mod:`fpvjax.array._connectors`)
+    connectors: tuple = ()
+    #: the solar panels for wind loads (:class:`fpvjax.array._panels.Panels`), or None
+    panels: object = None
+    #: anchored catenary lines (:class:`fpvjax.array._anchors.AnchorLine`)
+    anchor_lines: tuple = ()
 
     def __post_init__(self):
         self.validate()
@@ -281,6 +286,10 @@ class ArrayDefinition:
                 raise ArrayDefinitionError(f"mooring_lines: duplicate line name {m.name!r}.")
             seen.add(m.name)
             self._validate_line(m)
+        validate_connectors(self)
+        if self.panels is not None:
+            self.panels.validate()
+        validate_anchor_lines(self)
 
     def _validate_float_type(self, t: FloatType, env: Environment) -> None:
         where = f"float_types.{t.name}"
