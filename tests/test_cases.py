@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from fpvjax.cases import CASES, CaseError, LoadCase, load_case, load_cases, scale_run
+from fpvjax.cases import CASES, CaseError, load_case, load_cases, scale_run
 from fpvjax.cli._main import main
 from fpvjax.io import Run, read_run
 from fpvjax.model import UnitError, parse_quantity

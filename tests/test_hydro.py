@@ -101,7 +101,8 @@ def test_irregular_frequency_estimate_and_lid_rule(array):
 TINY = dict(panel_size=0.012, omegas=(5.0, 10.0), headings_deg=(0.0,), drift=False)
 
 
-def test_cache_hits_misses_and_detects_corruption(monkeypatch, caplog):
+def test_cache_hits_misses_and_detects_corruption(monkeypatch, caplog, tmp_path):
+    monkeypatch.setenv("FPVJAX_CACHE", str(tmp_path / "cache"))  # empty whatever ran before on this worker
     arr = lattice_array(1, 1, mooring=False)
     settings = HydroSettings(**TINY)
     first = load_database(arr, settings, progress=False)

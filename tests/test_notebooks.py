@@ -1,6 +1,5 @@
 """The notebooks run top to bottom (quick settings) so they cannot rot; each asserts its own numbers."""
 
-import os
 from pathlib import Path
 
 import nbformat

@@ -4,7 +4,6 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
-import pytest
 
 from fpvjax.model import assemble, ropes_from_array
 from fpvjax.sim import SolverSettings, simulate

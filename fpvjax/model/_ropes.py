@@ -18,7 +18,6 @@ reference straight ropes).  The damping :math:`c` acts only while taut.
 from __future__ import annotations
 
 import equinox as eqx
-import jax
 import jax.numpy as jnp
 
 from ..array import ArrayDefinition
