@@ -1,27 +1,32 @@
-"""The notebooks run top to bottom (quick settings) so they cannot rot; each asserts its own numbers."""
+"""The notebooks run top to bottom (quick settings) so they cannot rot; each asserts its own numbers.
 
+Each executed copy is kept (``build/notebooks/``) for the docs build, which renders it
+instead of executing the notebook a second time (``docs/contributing.md``).
+"""
+
+import importlib.util
 from pathlib import Path
 
-import nbformat
 import pytest
-from nbclient import NotebookClient
 
-NOTEBOOKS = sorted((Path(__file__).parent.parent / "notebooks").glob("*.ipynb"))
+_spec = importlib.util.spec_from_file_location(
+    "fpvjax_docs_notebooks", Path(__file__).parent.parent / "docs" / "_hooks" / "notebooks.py")
+nbexec = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(nbexec)
+
+NOTEBOOKS = nbexec.notebooks()
 
 
 def test_there_are_notebooks():
-    assert len(NOTEBOOKS) >= 1
+    assert len(NOTEBOOKS) >= 4
 
 
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=[p.stem for p in NOTEBOOKS])
-def test_notebook_runs(path, tmp_path, monkeypatch):
-    monkeypatch.setenv("FPVJAX_NOTEBOOK_QUICK", "1")
-    monkeypatch.delenv("MPLBACKEND", raising=False)  # CI sets Agg; the kernel must use its inline backend to show plots
-    nb = nbformat.read(path, as_version=4)
-    client = NotebookClient(nb, timeout=900, kernel_name="python3", resources={"metadata": {"path": str(tmp_path)}})
-    client.execute()
+def test_notebook_runs(path, tmp_path):
+    nb = nbexec.execute(path, tmp_path)  # raises CellExecutionError when a cell (one of its asserts) fails
     errors = [o for c in nb.cells if c.cell_type == "code" for o in c.get("outputs", []) if o.output_type == "error"]
     assert not errors
     images = sum(1 for c in nb.cells if c.cell_type == "code" for o in c.get("outputs", [])
                  if o.output_type in ("display_data", "execute_result") and "image/png" in o.get("data", {}))
     assert images >= 1  # the notebook shows its plots
+    assert nbexec.fresh_copy(path) is not None  # the docs build will render this copy

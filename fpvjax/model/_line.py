@@ -74,16 +74,23 @@ class LumpedLine(eqx.Module):
     """Properties of one lumped-mass line (or of several, stacked on a leading axis for ``vmap``).
 
     Attributes:
-        segments: number of segments N (static).  far_end: ``"pulley"`` or ``"anchor"`` (static).
+        segments: number of segments N (static).
+        far_end: ``"pulley"`` or ``"anchor"`` (static).
         unstretched_length: l0 [m]: pulley end: the length between the ends at which the spring
             carries ``pretension`` (wire at its rest length); anchor end: the line's length.
-        ea: axial stiffness [N]; internal_damping: BA [N s];
-        mass_per_length [kg/m]; weight_per_length (in air) [N/m]; buoyancy_per_length (submerged) [N/m];
-        diameter [m] (drag, added mass, submergence);
-        cd_normal, cd_axial, ca_normal, ca_axial: Morison coefficients (axial drag on pi d);
-        spring_stiffness [N/m], pretension: spring preload P [N], wire_length L_w [m],
-        wire_rest_length L_w0 [m] (pulley end only);
-        smoothing: strain width of the slack/taut transition [-]; rho: water density [kg/m^3].
+        ea: axial stiffness [N].
+        internal_damping: BA [N s].
+        mass_per_length: [kg/m].
+        weight_per_length: in air [N/m].
+        buoyancy_per_length: submerged [N/m].
+        diameter: [m] (drag, added mass, submergence).
+        cd_normal, cd_axial, ca_normal, ca_axial: Morison coefficients (axial drag on pi d).
+        spring_stiffness: [N/m] (pulley end only).
+        pretension: spring preload P [N] (pulley end only).
+        wire_length: L_w [m] (pulley end only).
+        wire_rest_length: L_w0 [m] (pulley end only).
+        smoothing: strain width of the slack/taut transition [-].
+        rho: water density [kg/m^3].
     """
 
     segments: int = eqx.field(static=True)
