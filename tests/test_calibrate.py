@@ -85,7 +85,8 @@ def test_noise_free_run_recovers_four_parameters_within_1_percent(clean_run):
     assert result.converged and result.loss_history[0] == result.loss_initial
 
 
-@pytest.mark.parametrize("method", ["lbfgs", "adam"])
+# L-BFGS takes about 40 s (slow); Adam keeps the optax path, on the same reverse-mode gradients, in the default suite.
+@pytest.mark.parametrize("method", [pytest.param("lbfgs", marks=pytest.mark.slow), "adam"])
 def test_gradient_optimisers_recover_the_surge_damping(clean_run, method):
     """optax's L-BFGS and Adam on reverse-mode gradients: one parameter (the others at their truth) from 2x off."""
     name = "damping.quadratic.surge"
@@ -112,6 +113,7 @@ def test_degraded_run_recovers_within_10_percent_and_3_standard_errors(noisy_run
     assert np.allclose(c, c.T) and np.allclose(np.diag(c), 1.0)
 
 
+@pytest.mark.slow  # about 35 s; the batching of runs into groups is checked by the next test in the default suite
 def test_joint_fit_over_three_cases_recovers_one_shared_damping():
     runs = [synthesize(case, params={"damping.quadratic.surge": 3.2}, duration=DURATION, seed=k)
             for k, case in enumerate(("WR2", "WR3", "WR5"))]

@@ -401,6 +401,7 @@ def test_only_damping_leaves_have_a_neutral_value_to_drop():
         assert neutral_value(p) is None, p.name
 
 
+@pytest.mark.slow  # about 110 s; the default suite keeps the neutral values it relies on (above) and notebook 04's run
 def test_backward_elimination_drops_the_fudge_damping_a_physical_drag_replaces(db):
     """Truth: viscous surge drag (C_d 2.0) and no quadratic damping.  The base fit's quadratic damping stands in for
     the drag; once the drag is added the damping is tested, found unneeded (the held-out error falls without it)

@@ -10,7 +10,7 @@ def register(sub):
     p.add_argument("--array", help="array definition TOML (default: the reference 3x2, which the shipped set was measured on)")
     p.add_argument("--report", metavar="DIR", help="also write calibration.json and plots into DIR")
     p.add_argument("--measure-cost", action="store_true",
-                   help="also time a forward against a Jacobian (one more compilation, ~40 s here) to count simulations")
+                   help="also time a forward against a Jacobian (one more compilation) to count simulations")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=run)
 
