@@ -23,8 +23,15 @@ markdown_extensions:
   - tables
   - toc:
       permalink: true
+  - pymdownx.arithmatex:
+      generic: true
   - pymdownx.highlight
   - pymdownx.superfences
+
+# Equations (the docstrings' LaTeX, see docs/_hooks/griffe_rst.py) are typeset by MathJax in the browser.
+extra_javascript:
+  - javascripts/mathjax.js
+  - https://unpkg.com/mathjax@3/es5/tex-mml-chtml.js
 
 plugins:
   - search
@@ -38,6 +45,8 @@ plugins:
         python:
           paths: ["."]
           options:
+            extensions:
+              - docs/_hooks/griffe_rst.py:RstRoles
             docstring_style: google
             # The docstrings give shapes and SI units in words and document related
             # arguments together ("q0, v0: ..."), which griffe would otherwise flag.

@@ -186,7 +186,8 @@ def transfer_function(t_or_dt, x_in, y_out, *, estimator: str = "cross", method:
         t_or_dt: dt [s] or uniformly sampled time [s], shape ``(n,)``.
         x_in: input, shape ``(n,)``, unit U (e.g. wave elevation, m).
         y_out: output, shape ``(n,)``, unit V.
-        Other keywords as :func:`cross_spectrum`.
+        estimator: ``"cross"`` or ``"auto"`` (above).
+        method, segment_duration, overlap, window, bandwidth_hz, max_lag: as in :func:`cross_spectrum`.
 
     Returns:
         ``(f, H, coherence)``: [Hz], H [V/U] and gamma^2 [-], each shape ``(m,)``.
