@@ -65,7 +65,9 @@ def bootstrap(result, n: int = 20, *, seed: int = 0, refine: bool = False) -> di
     t0 = time.perf_counter()
     x_hat = np.array([p.unconstrained(result.parameters[p.name]) for p in problem.parameters]
                      + ([result.time_offsets[k] / TIME_OFFSET_SCALE for k in problem.labels] if problem.fit_time_offset else []))
-    r_hat, jac, _, ok = problem.jacobian(x_hat, count=False)
+    # the fit's own compiled evaluation (offsets profiled: they come back at their fitted values)
+    x_hat, r_hat, jac, _, ok = (problem.profiled_jacobian(x_hat, count=False) if problem.can_profile
+                                else (x_hat, *problem.jacobian(x_hat, count=False)))
     if not ok:
         raise CalibrationError("the simulation fails at the fitted values: no bootstrap. Suggested solution: check the fit.")
     rng = np.random.default_rng(seed)
