@@ -247,9 +247,8 @@ def test_too_short_and_strongly_correlated_records_are_warned_about():
     n = 60
     x = np.linspace(0, 1, n)
     jac = np.stack([np.ones(n), x, x**2, np.sin(5 * x), np.cos(5 * x), np.sin(9 * x)], axis=1)
-    e = np.zeros(n)
-    for i in range(1, n):  # AR(1), phi = 0.97: about 60 * 0.03 / 1.97 ~ 1 effective sample
-        e[i] = 0.97 * e[i - 1] + rng.standard_normal()  # (the sample's own rho is lower: measured 11 effective)
+    # a slow model error under a little noise: lag-one correlation ~0.99, about 1 effective sample in 60
+    e = np.sin(2 * np.pi * 1.3 * x) + 0.01 * rng.standard_normal(n)
     diag: dict = {}
     _, _, warnings, _ = covariance(jac, e, np.zeros(n, int), list("abcdef"), lagged=np.ones(n, bool), diagnostics=diag)
     assert diag["effective_n"] < 20 and diag["blocks"][0]["lag"] > 5
