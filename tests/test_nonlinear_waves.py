@@ -11,18 +11,9 @@ import numpy as np
 import pytest
 
 from fpvjax.array import default_array
-from fpvjax.model import (
-    Resolution,
-    box_surfaces,
-    incident_components,
-    incident_wave,
-    nonlinear_pressure,
-    splash_drag,
-)
-from fpvjax.model._nonlinear_box import (
-    float_pressure_load,
-    wetting,
-)
+from fpvjax.model import (Resolution, assemble, box_surfaces, incident_components, incident_wave, nonlinear_pressure,
+                          splash_drag)
+from fpvjax.model._nonlinear_box import float_pressure_load, hydrostatic_energy, pressure_loads, wetting
 from fpvjax.waves import RegularWave
 
 RHO, G = 1000.0, 9.81
@@ -407,7 +398,7 @@ def test_second_order_mean_force_matches_pinkster(db, box, period):
     fk, field = _fk_load(arr, db, wave)
     model = _bind(model.with_forces(nonlinear_pressure(arr)), field)
     n_per, n_win = 64, 5
-    duration = 12 * period
+    duration = round(12 * period, 6)
     ts = duration - n_win * period + np.arange(n_win * n_per) * period / n_per
     sim = simulate(model, fk, duration=duration, ts=ts, settings=SolverSettings(rtol=1e-10, atol=1e-13))
     element = model.element("wave_loads.pressure")
@@ -418,3 +409,76 @@ def test_second_order_mean_force_matches_pinkster(db, box, period):
     k = float(field.incident.wavenumber[0])
     fd = _pinkster_mean_surge(0.001, omega, k, db.water_depth, x1, x3, x5, box["L"], box["W"], box["d"])
     assert abs(td - fd) < 0.03 * abs(fd), (period, td, fd)
+
+
+def _stokes_drift(a, omega, k, h):
+    """Surface Stokes drift of a linear wave, omega k a^2 cosh(2kh) / (2 sinh^2 kh) [m/s] (Dean & Dalrymple 1991)."""
+    return omega * k * a**2 * np.cosh(2 * k * h) / (2 * np.sinh(k * h) ** 2)
+
+
+def free_drift(db, array, height=0.1, period=1.55, duration=15.0):
+    """Mean surge velocity of each float of the unmoored, unconnected 3x2 array over the last 5 periods, for the
+    linear and the nonlinear model, and the wave's surface Stokes drift."""
+    from fpvjax.cases import LoadCase
+    from fpvjax.hydro import wavenumber
+    from fpvjax.sim import run_case
+
+    base = assemble(array, db)
+    case = LoadCase("drift", "regular", wave_height=height, wave_period=period, duration=duration)
+    out = {}
+    for wl, m in (("linear", base), ("nonlinear", base.with_forces(nonlinear_pressure(array)))):
+        sim = run_case(case, array, model=m, db=db, from_rest=False).simulation
+        window = sim.t >= duration - 5 * period - 1e-9
+        t, x = sim.t[window], sim.q[window][:, :, 0]
+        out[wl] = (x[-1] - x[0]) / (t[-1] - t[0])
+    omega = 2 * np.pi / period
+    out["stokes"] = _stokes_drift(0.5 * height, omega, float(wavenumber(omega, db.water_depth, db.g)), db.water_depth)
+    return out
+
+
+@pytest.mark.slow
+def test_free_floats_drift_downwave_at_the_stokes_drift_order(db, array):
+    """Unmoored floats in a steep long wave (H = 0.1 m, T = 1.55 s, H/lambda = 0.027) drift downwave.
+
+    Why a bound near the Stokes drift: a float much smaller than the wavelength, as heavy as the water it
+    displaces, is loaded by the pressure gradient at its instantaneous position (nonlinear Froude-Krylov)
+    plus an added-mass reaction, so to leading order it moves as the water particles around it and
+    inherits their Lagrangian mean velocity, the Stokes drift u_s = omega k a^2 (deep water).  Finite-size
+    floaters drift at or above it (wave-slope and surf-riding forces grow with size and steepness).  The
+    linear model has no mean horizontal load (its Newman drift is about 1 uN here), so its floats drift at
+    a small fraction of u_s (what the start-up ramp leaves).  Asserted: nonlinear mean drift within
+    [0.5, 2] u_s for every float; linear below 0.2 u_s in magnitude."""
+    d = free_drift(db, array)
+    us = d["stokes"]
+    assert np.all(d["nonlinear"] > 0.5 * us) and np.all(d["nonlinear"] < 2.0 * us), (d, us)
+    assert np.all(np.abs(d["linear"]) < 0.2 * us), (d, us)
+
+
+def test_quadrature_convergence_in_a_steep_wave():
+    """WR10's wave (H = 0.255 m, T = 1.55 s) at 16 phases, the float heaved 20 mm and pitched 10 deg off the
+    wave-following attitude (keel partly dry, deck partly wet at some phases): the default resolution's
+    surge and heave force and pitch moment are within 1e-3 of a 32 x 16 x 6 reference (scaled by the largest
+    value over the phases; measured 2e-8, 2e-7, 2.2e-4: in head seas the keel lines are cut exactly and the
+    two points along each line carry the error), and one point per line is worse.  (Stations across the
+    width matter in roll only: test_static_buoyancy_at_large_offsets_matches_clipped_box.)"""
+    omega = 2 * np.pi / 1.55
+    wave = incident_wave([omega], [0.1275], heading_deg=0.0, water_depth=2.245, g=G, ramp_duration=0.0)
+    fine = _single_surfaces(Resolution(32, 16, 6))
+    default = _single_surfaces()
+    coarse = _single_surfaces(Resolution(8, 4, 1))
+    k = float(wave.wavenumber[0])
+
+    def loads(s):
+        out = []
+        for ph in np.linspace(0, 2 * np.pi, 16, endpoint=False):
+            t = ph / omega
+            eta = 0.1275 * np.cos(ph)
+            slope = 0.1275 * k * np.sin(ph)  # d eta / dx at x = 0
+            q = jnp.array([0.0, 0.0, eta + 0.02 * np.cos(2 * ph), 0.0, -np.arctan(slope) + np.radians(10.0) * np.sin(ph), 0.0])
+            out.append(np.asarray(pressure_loads(s, q[None], wave, t, RHO, G)[0]))
+        return np.array(out)
+
+    ref, got, bad = loads(fine), loads(default), loads(coarse)
+    err = lambda x, j: np.max(np.abs(x[:, j] - ref[:, j])) / np.max(np.abs(ref[:, j]))  # noqa: E731
+    assert max(err(got, 0), err(got, 2), err(got, 4)) < 1e-3, (err(got, 0), err(got, 2), err(got, 4))
+    assert err(bad, 0) + err(bad, 2) + err(bad, 4) > err(got, 0) + err(got, 2) + err(got, 4)
