@@ -2,7 +2,7 @@
 
 Usage::
 
-    python benchmarks/nonlinear_waves.py cost [--duration 60] [--pairs 2]
+    python benchmarks/nonlinear_waves.py cost [--duration 60] [--pairs 2] [--irregular-duration 60]
     python benchmarks/nonlinear_waves.py reference [--regular-duration 16] [--irregular-duration 20] [--cases WR1,WR10]
     python benchmarks/nonlinear_waves.py doc      # the docs tables from the JSON files
 
@@ -37,7 +37,7 @@ RESULTS = HERE / "results"
 DOC = HERE.parent / "docs" / "nonlinear-waves.md"
 
 
-def cost(duration: float, pairs: int) -> dict:
+def cost(duration: float, pairs: int, irregular_duration: float | None = None) -> dict:
     from _machine import loadavg, machine_info
 
     from fpvjax.array import default_array
@@ -50,25 +50,26 @@ def cost(duration: float, pairs: int) -> dict:
     out = {"machine": machine_info({"jax": jax.__version__}), "duration_s": duration, "pairs": pairs, "cases": {}}
     for name in ("WR3", "WIRR1"):
         case = load_case(name)
+        span = duration if case.kind == "regular" or irregular_duration is None else irregular_duration
         models = {wl: case_model(array, case, db=db, wave_loads=wl)[0] for wl in ("linear", "nonlinear")}
         first, times, steps = {}, {wl: [] for wl in models}, {}
         for wl, m in models.items():
             t0 = time.perf_counter()
-            cr = run_case(case, array, model=m, db=db, duration=duration)
+            cr = run_case(case, array, model=m, db=db, duration=span)
             first[wl] = time.perf_counter() - t0
             steps[wl] = int(cr.simulation.num_steps)
         for i in range(pairs):
             order = ("linear", "nonlinear") if i % 2 == 0 else ("nonlinear", "linear")
             for wl in order:
                 t0 = time.perf_counter()
-                run_case(case, array, model=models[wl], db=db, duration=duration)
+                run_case(case, array, model=models[wl], db=db, duration=span)
                 times[wl].append(time.perf_counter() - t0)
         ratios = [b / a for a, b in zip(times["linear"], times["nonlinear"])]
         out["cases"][name] = {"first_call_s": first, "run_s": times, "steps": steps, "ratios": ratios,
                               "median_ratio": statistics.median(ratios), "target_ratio": 1.5,
-                              "loadavg": loadavg(), "components": 1 if case.kind == "regular" else 256}
+                              "loadavg": loadavg(), "components": 1 if case.kind == "regular" else 256, "duration_s": span}
         print(f"{name}: linear {statistics.median(times['linear']):.1f} s, nonlinear {statistics.median(times['nonlinear']):.1f} s "
-              f"for {duration:g} s simulated; ratio {statistics.median(ratios):.2f} (target <= 1.5); steps {steps}")
+              f"for {span:g} s simulated; ratio {statistics.median(ratios):.2f} (target <= 1.5); steps {steps}")
     return out
 
 
@@ -96,12 +97,13 @@ def table(ref: dict) -> str:
 
 
 def cost_table(out: dict) -> str:
-    rows = ["| case | components | linear [s] | nonlinear [s] | ratio (median of pairs) | target |", "| --- | --- | --- | --- | --- | --- |"]
+    rows = ["| case | components | simulated [s] | linear [s] | nonlinear [s] | ratio (median of pairs) | target |",
+            "| --- | --- | --- | --- | --- | --- | --- |"]
     for name, c in out["cases"].items():
-        rows.append(f"| {name} | {c['components']} | {statistics.median(c['run_s']['linear']):.1f} | "
+        rows.append(f"| {name} | {c['components']} | {c['duration_s']:g} | {statistics.median(c['run_s']['linear']):.1f} | "
                     f"{statistics.median(c['run_s']['nonlinear']):.1f} | {c['median_ratio']:.2f} | <= {c['target_ratio']:g} |")
-    return "\n".join(rows) + (f"\n\n{out['duration_s']:g} s simulated per run, {out['pairs']} back-to-back pairs "
-                              "(`benchmarks/results/nonlinear_waves.json`).\n")
+    return "\n".join(rows) + (f"\n\nWall time of `run_case` (statics, solve, outputs) after a compiling first call; "
+                              f"{out['pairs']} back-to-back pair(s) (`benchmarks/results/nonlinear_waves.json`).\n")
 
 
 def write_doc_table(text_block: str, marker: str = "table") -> None:
@@ -130,6 +132,7 @@ def main(argv=None):
     c = sub.add_parser("cost")
     c.add_argument("--duration", type=float, default=60.0)
     c.add_argument("--pairs", type=int, default=2)
+    c.add_argument("--irregular-duration", type=float, help="simulated time of the WIRR1 run (default --duration)")
     r = sub.add_parser("reference")
     r.add_argument("--regular-duration", type=float, default=16.0)
     r.add_argument("--irregular-duration", type=float, default=20.0)
@@ -143,7 +146,7 @@ def main(argv=None):
                 write_doc_table(make(json.loads((RESULTS / name).read_text())), marker)
         return
     if args.what == "cost":
-        out = cost(args.duration, args.pairs)
+        out = cost(args.duration, args.pairs, args.irregular_duration)
         (RESULTS / "nonlinear_waves.json").write_text(json.dumps(out, indent=1))
         write_doc_table(cost_table(out), "cost")
     else:

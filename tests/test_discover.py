@@ -119,7 +119,7 @@ def test_effects_cli_json(capsys):
 
     assert main(["effects", "--json"]) == 0
     table = json.loads(capsys.readouterr().out)
-    assert set(table) == set(EFFECTS) and len(table) == 13
+    assert set(table) == set(EFFECTS) and len(table) == 15
     for name, e in table.items():
         assert e["element"] == f"effect.{name}" and len(e["description"]) > 20
         for pname, p in e["parameters"].items():

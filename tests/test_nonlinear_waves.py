@@ -482,3 +482,23 @@ def test_quadrature_convergence_in_a_steep_wave():
     err = lambda x, j: np.max(np.abs(x[:, j] - ref[:, j])) / np.max(np.abs(ref[:, j]))  # noqa: E731
     assert max(err(got, 0), err(got, 2), err(got, 4)) < 1e-3, (err(got, 0), err(got, 2), err(got, 4))
     assert err(bad, 0) + err(bad, 2) + err(bad, 4) > err(got, 0) + err(got, 2) + err(got, 4)
+
+
+def test_wave_loads_switch_and_bad_input(array, db):
+    """One switch: 'linear' adds nothing, 'nonlinear' the pressure element (blend 1, a named parameter); an
+    unknown setting and a batched command asked for 'nonlinear' are refused with a suggested solution."""
+    import argparse
+
+    from fpvjax.cli._common import CliError, wave_load_elements_from
+    from fpvjax.model import model_parameters, wave_load_elements
+
+    assert wave_load_elements(array, "linear") == ()
+    (element,) = wave_load_elements(array, "nonlinear")
+    assert element.name == "wave_loads.pressure" and float(element.blend) == 1.0
+    with pytest.raises(ValueError, match="Suggested solution: use one of"):
+        wave_load_elements(array, "second-order")
+    args = argparse.Namespace(wave_loads="nonlinear", wave_loads_supported=False)
+    with pytest.raises(CliError, match="Suggested solution"):
+        wave_load_elements_from(args, array)
+    model = assemble(array, db, forces=(element,))
+    assert "wave_loads.pressure.blend" in model_parameters(model)
