@@ -86,9 +86,9 @@ class Joints(ForceElement):
         w = jnp.einsum("jki,jk->ji", e, omega[nj:] - omega[:nj])
         return d, d_dot, theta, w, e, lever[:nj], lever[nj:]
 
-    def joint_loads(self, q, v, model):
+    def joint_loads(self, q, v, model, kinematics=None):
         """(force (nj, 3), moment (nj, 3)) on float a in joint axes [N, N m]; float b carries their negatives."""
-        d, d_dot, theta, w, e, _, _ = self._kinematics(q, v, model)
+        d, d_dot, theta, w, e, _, _ = self._kinematics(q, v, model) if kinematics is None else kinematics
         dj = jnp.einsum("jki,jk->ji", e, d)
         dj_dot = jnp.einsum("jki,jk->ji", e, d_dot)
         f = self.stiffness[:, :3] * dj + self.damping[:, :3] * dj_dot
@@ -97,8 +97,9 @@ class Joints(ForceElement):
 
     def generalised_loads(self, q, v, model):
         """Loads (nb, 6) on the floats and the per-float-end loads (2 nj, 6) that sum to them."""
-        f, m, (d, e) = self.joint_loads(q, v, model)
-        *_, la, lb = self._kinematics(q, v, model)
+        kin = self._kinematics(q, v, model)
+        f, m, (d, e) = self.joint_loads(q, v, model, kin)
+        la, lb = kin[5], kin[6]
         fg, mg = jnp.einsum("jik,jk->ji", e, f), jnp.einsum("jik,jk->ji", e, m)
         arm_a, arm_b = la + 0.5 * d, lb - 0.5 * d  # lever arms of the common midpoint
         loads = jnp.concatenate([

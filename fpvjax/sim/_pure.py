@@ -16,6 +16,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from ..analysis._design import CONNECTOR_SUFFIXES
 from ..array import DOF_NAMES
 from ..model._model import with_element_states
 from ._simulate import SimulationError, SolverSettings, _explain, solve, solve_ensemble
@@ -75,7 +76,7 @@ def channels_from_states(model, t_tension, motion, tension, q_static) -> dict:
                 o.update(e.outputs(t, y.q, y.v, s, model))
             return o
 
-        out.update({k: v for k, v in jax.vmap(at)(jnp.asarray(t_tension), tension).items() if k.endswith("_tension")})
+        out.update({k: v for k, v in jax.vmap(at)(jnp.asarray(t_tension), tension).items() if k.endswith(CONNECTOR_SUFFIXES)})
     return out
 
 
