@@ -21,12 +21,12 @@ def test_steady_wind_is_not_explained_by_an_unphysical_rope_slack(db, array):
     """The issue's case: a steady horizontal load of 1.5 mN per float and its pitch moment (not in the library),
     WR5 trained, WR3 held out, 6 s, 5 % noise.  The old workflow accepted rope_slack with a compression fraction of
     -0.0012 for a 5 % held-out gain; now the fit stays in [0, 1] and rope_slack is not added, and the noise floor
-    estimated from the records is the true model's held-out error within 30 %."""
+    estimated from the records lies where the true model's held-out error does on such runs (0.05-0.075: 5 % noise
+    on every channel plus the load cell's rounding; ``NOISE_FLOOR`` in test_discover.py)."""
     import discovery_blind as blind
     from discover_truths import make
 
     from fpvjax.discover import discover
-    from fpvjax.discover._fit import heldout
 
     element, _ = make("wind", array)
     train, hold = blind._runs({}, (("WR5",), ("WR3",)), 0, db, extra=element)
@@ -40,11 +40,9 @@ def test_steady_wind_is_not_explained_by_an_unphysical_rope_slack(db, array):
         assert not check["accepted"] and any(w in check["reason"] for w in ("not supported", "BIC", "gap", "inconsistent"))
     fitted = result.ranking[0].parameters["effect.rope_slack.compression_fraction"]
     assert 0.0 <= fitted <= 1.0, fitted  # the screen's estimate is held in the range too
-    # The floor from the records against the truth's own held-out error (its missing wind aside: offsets refitted,
-    # the wind's steady part is invisible in the motion channels, so this is the sensor noise).
     floor = result.base["noise_floor"]
-    truth_err = heldout(result.problem, result.fits[0].x).error
-    assert 0.03 <= floor <= truth_err, (floor, truth_err)
+    assert 0.8 * 0.05 <= floor <= 1.2 * 0.075, floor  # measured 0.0570
+    assert result.base["heldout_error"] > 5 * floor  # the wind leaves a gap the library cannot close
     print(f"wind / rope_slack: base held-out {result.base['heldout_error']:.4g}, floor {floor:.4g}; not added: "
           f"{rej.explained}")
 
