@@ -313,9 +313,10 @@ def accept(problem, state: State, trial: Trial, *, backward: bool, iterations: i
     if backward:
         def refit(active, x):
             f = bounded_fit(problem, active, x, bounded, iterations, progress)
-            # A trial whose loss is still half again the model's is plainly worse: fitting it on would cost another
-            # round of Jacobians to confirm that the fudge term is needed.
-            return f if f.loss > 1.5 * current.loss else fit_on_bounded(problem, f, bounded, iterations, progress)
+            # A trial whose loss is still ten times the model's after a full round is plainly worse (a needed damping
+            # pinned at zero: 2500x in a smoke run): fitting it on would only confirm that the term is needed.  Short
+            # of that it is fitted on, since a drag taking a fudge damping's place needs more than one round.
+            return f if f.loss > 10.0 * current.loss else fit_on_bounded(problem, f, bounded, iterations, progress)
 
         current, held, err, drops = eliminate(problem, current, held, err, trial.score.effect, refit=refit)
     polished = fit_on_bounded(problem, current, bounded, iterations, progress)
