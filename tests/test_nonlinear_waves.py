@@ -285,9 +285,9 @@ def test_energy_is_conserved_by_the_nonlinear_hydrostatics(db):
     its initial value over 10 s (pitch-only rotation: the angle rate is the angular velocity).
 
     Released from 2 mm and 6 deg, where the keel corners leave the water every swing, the energy error
-    is 3e-5 and does not grow: the force's slope jumps as the waterline crosses a keel edge and the
-    embedded error estimate of the explicit solver misjudges those steps; the energy itself is exact
-    there too (its gradient is the force)."""
+    is 3e-5 and does not grow, although the energy is the force's exact potential there too (its gradient
+    equals the force to round-off).  The likely cause, not isolated: the force's slope jumps each time the
+    waterline crosses a keel edge, and the explicit solver's error estimate is not made for kinks."""
     from fpvjax.sim import SolverSettings, simulate
 
     arr, model = _single_float(db)
