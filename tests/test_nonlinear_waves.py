@@ -243,16 +243,19 @@ def test_small_amplitude_limit_is_the_linear_model(db, array):
 
 def _single_float(db, forces=(), damping=None):
     """One reference float at the origin without radiation memory: rigid mass + the database's A_inf and C of
-    float 1 (a light model for the dynamic checks; the 3x2 runs are in the slow tests and the benchmark)."""
+    float 1 (a light model for the dynamic checks; the 3x2 runs are in the slow tests and the benchmark).
+    A_inf is symmetrised: capytaine's is symmetric to 5e-5 of its largest entry, and with a non-symmetric
+    mass matrix 1/2 v^T M v is not the conserved kinetic energy (that alone gives a 3e-5 energy error)."""
     from fpvjax.array import lattice_array
     from fpvjax.model import Model, Radiation
 
     arr = lattice_array(1, 1, mooring=False)
     t = arr.float_types[0]
+    a_inf = np.asarray(db.added_mass_inf)[:6, :6]
     empty = jnp.zeros((0,))
     return arr, Model(body_names=("body1",), body_position=jnp.zeros((1, 3)), body_mass=jnp.array([t.mass]),
                       body_com=jnp.asarray([t.center_of_mass]), body_inertia=jnp.asarray([t.inertia]),
-                      added_mass_inf=jnp.asarray(np.asarray(db.added_mass_inf)[:6, :6]), added_mass_scale=jnp.asarray(1.0),
+                      added_mass_inf=jnp.asarray(0.5 * (a_inf + a_inf.T)), added_mass_scale=jnp.asarray(1.0),
                       hydrostatic_stiffness=jnp.asarray(np.asarray(db.hydrostatic_stiffness)[:6, :6]),
                       radiation=Radiation(pair_sigma=empty, pair_omega=empty, real_poles=empty, b=jnp.zeros((0, 6)),
                                           c=jnp.zeros((6, 0))),
@@ -279,22 +282,20 @@ def _bind(model, field):
 
 @pytest.mark.slow
 def test_energy_is_conserved_by_the_nonlinear_hydrostatics(db):
-    """Undamped, no waves, no radiation memory: released from heave 1 mm and pitch 3 deg (the keel stays wet;
-    the pitch moment is nonlinear in the angle), kinetic + hydrostatic energy (linear C q part + the
+    """Undamped, no waves, no radiation memory: released from heave 2 mm and pitch 6 deg (the keel corners
+    leave the water every swing), kinetic + hydrostatic energy (linear C q part + the
     element's potential, whose gradient is the element's force to round-off) is conserved within 1e-6 of
     its initial value over 10 s (pitch-only rotation: the angle rate is the angular velocity).
 
-    Released from 2 mm and 6 deg, where the keel corners leave the water every swing, the energy error
-    is 3e-5 and does not grow, although the energy is the force's exact potential there too (its gradient
-    equals the force to round-off).  The likely cause, not isolated: the force's slope jumps each time the
-    waterline crosses a keel edge, and the explicit solver's error estimate is not made for kinks."""
+    The power balance v^T M a = -dV/dt holds to round-off at any state (the energy's gradient is the
+    element's force), so what is left is the solver's error."""
     from fpvjax.sim import SolverSettings, simulate
 
     arr, model = _single_float(db)
     element = nonlinear_pressure(arr)
     model = model.with_forces(element)
     q0 = np.zeros((1, 6))
-    q0[0, 2], q0[0, 4] = 0.001, np.radians(3.0)
+    q0[0, 2], q0[0, 4] = 0.002, np.radians(6.0)
     sim = simulate(model, None, duration=10.0, q0=q0, ts=np.linspace(0, 10, 201),
                    settings=SolverSettings(rtol=1e-11, atol=1e-14))
     c = np.asarray(element.stiffness[0])
@@ -311,7 +312,7 @@ def test_energy_is_conserved_by_the_nonlinear_hydrostatics(db):
 
     e = np.array([energy(sim.q[i], sim.v[i]) for i in range(0, 201, 10)])
     assert abs(hydrostatic_energy(element.surfaces, 0, jnp.asarray(q0[0]), RHO, G)) > 0  # the potential is not trivial
-    assert np.max(np.abs(sim.q[:, 0, 4])) > np.radians(2.9)  # it kept swinging
+    assert np.max(np.abs(sim.q[:, 0, 4])) > np.radians(5.0)  # it swung through large pitch
     assert np.max(np.abs(e - e[0])) < 1e-6 * abs(e[0])
 
 
