@@ -78,8 +78,8 @@ def _fmt(x, scale=1.0, digits=3):
 
 
 def table(ref: dict) -> str:
-    rows = ["| case | model | surge mean [mm] | surge max / min [mm] | surge 1st harm. [mm] | heave ampl. [mm] | "
-            "line 1 mean / max [N] | line 3 mean / max [N] | diag. snatches |",
+    rows = [("| case | model | surge mean [mm] | surge max / min [mm] | surge 1st harm. [mm] | heave ampl. [mm] | "
+             "line 1 mean / max [N] | line 3 mean / max [N] | diag. snatches |"),
             "| --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
     for name, c in ref["cases"].items():
         for wl in ref["wave_loads"]:

@@ -11,9 +11,21 @@ import numpy as np
 import pytest
 
 from fpvjax.array import default_array
-from fpvjax.model import (Resolution, assemble, box_surfaces, incident_components, incident_wave, nonlinear_pressure,
-                          splash_drag)
-from fpvjax.model._nonlinear_box import float_pressure_load, hydrostatic_energy, pressure_loads, wetting
+from fpvjax.model import (
+    Resolution,
+    assemble,
+    box_surfaces,
+    incident_components,
+    incident_wave,
+    nonlinear_pressure,
+    splash_drag,
+)
+from fpvjax.model._nonlinear_box import (
+    float_pressure_load,
+    hydrostatic_energy,
+    pressure_loads,
+    wetting,
+)
 from fpvjax.waves import RegularWave
 
 RHO, G = 1000.0, 9.81
@@ -22,7 +34,7 @@ RHO, G = 1000.0, 9.81
 @pytest.fixture(scope="module")
 def box():
     t = default_array().float_types[0]
-    return dict(L=t.length, W=t.width, H=t.height, d=t.draft, m=t.mass, com=np.array(t.center_of_mass))
+    return {"L": t.length, "W": t.width, "H": t.height, "d": t.draft, "m": t.mass, "com": np.array(t.center_of_mass)}
 
 
 def _clip(poly, a, b, c):
@@ -67,10 +79,10 @@ def _analytic_static(box, heave, angle, axis):
     return fz, yb * RHO * G * area * depth - yg * box["m"] * G
 
 
-def _single_surfaces(resolution=Resolution()):
+def _single_surfaces(resolution=None):
     from fpvjax.array import lattice_array
 
-    return box_surfaces(lattice_array(1, 1, mooring=False), resolution)
+    return box_surfaces(lattice_array(1, 1, mooring=False), resolution or Resolution())
 
 
 @pytest.mark.parametrize("heave, angle, axis, n_width", [
@@ -491,7 +503,7 @@ def test_quadrature_convergence_in_a_steep_wave():
         return np.array(out)
 
     ref, got, bad = loads(fine), loads(default), loads(coarse)
-    err = lambda x, j: np.max(np.abs(x[:, j] - ref[:, j])) / np.max(np.abs(ref[:, j]))  # noqa: E731
+    err = lambda x, j: np.max(np.abs(x[:, j] - ref[:, j])) / np.max(np.abs(ref[:, j]))
     assert max(err(got, 0), err(got, 2), err(got, 4)) < 1e-3, (err(got, 0), err(got, 2), err(got, 4))
     assert err(bad, 0) + err(bad, 2) + err(bad, 4) > err(got, 0) + err(got, 2) + err(got, 4)
 
