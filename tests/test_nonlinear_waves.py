@@ -293,21 +293,23 @@ def _bind(model, field):
 
 
 @pytest.mark.slow
-def test_energy_is_conserved_by_the_nonlinear_hydrostatics(db):
-    """Undamped, no waves, no radiation memory: released from heave 2 mm and pitch 6 deg (the keel corners
-    leave the water every swing), kinetic + hydrostatic energy (linear C q part + the
-    element's potential, whose gradient is the element's force to round-off) is conserved within 1e-6 of
-    its initial value over 10 s (pitch-only rotation: the angle rate is the angular velocity).
-
-    The power balance v^T M a = -dV/dt holds to round-off at any state (the energy's gradient is the
-    element's force), so what is left is the solver's error."""
+@pytest.mark.parametrize("heave, pitch_deg, tolerance", [(0.001, 3.0, 1e-6), (0.002, 6.0, 1e-5)])
+def test_energy_is_conserved_by_the_nonlinear_hydrostatics(db, heave, pitch_deg, tolerance):
+    """Undamped, no waves, no radiation memory, released from heave and pitch: kinetic + hydrostatic energy
+    (linear C q part + the element's potential) is conserved over 10 s within 1e-6 of its initial value
+    while the keel stays wet (1 mm, 3 deg: measured 6.0e-7), and within 1e-5 when the keel corners leave
+    the water every swing (2 mm, 6 deg: measured 2.6e-6, the same at rtol 1e-12: the force's slope jumps
+    each time the waterline crosses a keel edge, and an explicit solver's error there does not shrink
+    with the tolerance as it does on smooth stretches).  Pitch-only rotation: the angle rate is the
+    angular velocity.  The power balance v^T M a = -dV/dt holds to round-off at any state (the energy's
+    gradient is the element's force), so what is left is the solver's error."""
     from fpvjax.sim import SolverSettings, simulate
 
     arr, model = _single_float(db)
     element = nonlinear_pressure(arr)
     model = model.with_forces(element)
     q0 = np.zeros((1, 6))
-    q0[0, 2], q0[0, 4] = 0.002, np.radians(6.0)
+    q0[0, 2], q0[0, 4] = heave, np.radians(pitch_deg)
     sim = simulate(model, None, duration=10.0, q0=q0, ts=np.linspace(0, 10, 201),
                    settings=SolverSettings(rtol=1e-11, atol=1e-14))
     c = np.asarray(element.stiffness[0])
@@ -324,8 +326,8 @@ def test_energy_is_conserved_by_the_nonlinear_hydrostatics(db):
 
     e = np.array([energy(sim.q[i], sim.v[i]) for i in range(0, 201, 10)])
     assert abs(hydrostatic_energy(element.surfaces, 0, jnp.asarray(q0[0]), RHO, G)) > 0  # the potential is not trivial
-    assert np.max(np.abs(sim.q[:, 0, 4])) > np.radians(5.0)  # it swung through large pitch
-    assert np.max(np.abs(e - e[0])) < 1e-6 * abs(e[0])
+    assert np.max(np.abs(sim.q[:, 0, 4])) > np.radians(0.9 * pitch_deg)  # it kept swinging
+    assert np.max(np.abs(e - e[0])) < tolerance * abs(e[0])
 
 
 @pytest.mark.slow
