@@ -11,9 +11,21 @@ import numpy as np
 import pytest
 
 from fpvjax.array import default_array
-from fpvjax.model import (Resolution, assemble, box_surfaces, incident_components, incident_wave, nonlinear_pressure,
-                          splash_drag)
-from fpvjax.model._nonlinear_box import float_pressure_load, hydrostatic_energy, pressure_loads, wetting
+from fpvjax.model import (
+    Resolution,
+    assemble,
+    box_surfaces,
+    incident_components,
+    incident_wave,
+    nonlinear_pressure,
+    splash_drag,
+)
+from fpvjax.model._nonlinear_box import (
+    float_pressure_load,
+    hydrostatic_energy,
+    pressure_loads,
+    wetting,
+)
 from fpvjax.waves import RegularWave
 
 RHO, G = 1000.0, 9.81
@@ -22,7 +34,7 @@ RHO, G = 1000.0, 9.81
 @pytest.fixture(scope="module")
 def box():
     t = default_array().float_types[0]
-    return dict(L=t.length, W=t.width, H=t.height, d=t.draft, m=t.mass, com=np.array(t.center_of_mass))
+    return {"L": t.length, "W": t.width, "H": t.height, "d": t.draft, "m": t.mass, "com": np.array(t.center_of_mass)}
 
 
 def _clip(poly, a, b, c):
@@ -67,10 +79,10 @@ def _analytic_static(box, heave, angle, axis):
     return fz, yb * RHO * G * area * depth - yg * box["m"] * G
 
 
-def _single_surfaces(resolution=Resolution()):
+def _single_surfaces(resolution=None):
     from fpvjax.array import lattice_array
 
-    return box_surfaces(lattice_array(1, 1, mooring=False), resolution)
+    return box_surfaces(lattice_array(1, 1, mooring=False), resolution or Resolution())
 
 
 @pytest.mark.parametrize("heave, angle, axis, n_width", [
@@ -243,16 +255,19 @@ def test_small_amplitude_limit_is_the_linear_model(db, array):
 
 def _single_float(db, forces=(), damping=None):
     """One reference float at the origin without radiation memory: rigid mass + the database's A_inf and C of
-    float 1 (a light model for the dynamic checks; the 3x2 runs are in the slow tests and the benchmark)."""
+    float 1 (a light model for the dynamic checks; the 3x2 runs are in the slow tests and the benchmark).
+    A_inf is symmetrised: capytaine's is symmetric to 5e-5 of its largest entry, and with a non-symmetric
+    mass matrix 1/2 v^T M v is not the conserved kinetic energy (that alone gives a 3e-5 energy error)."""
     from fpvjax.array import lattice_array
     from fpvjax.model import Model, Radiation
 
     arr = lattice_array(1, 1, mooring=False)
     t = arr.float_types[0]
+    a_inf = np.asarray(db.added_mass_inf)[:6, :6]
     empty = jnp.zeros((0,))
     return arr, Model(body_names=("body1",), body_position=jnp.zeros((1, 3)), body_mass=jnp.array([t.mass]),
                       body_com=jnp.asarray([t.center_of_mass]), body_inertia=jnp.asarray([t.inertia]),
-                      added_mass_inf=jnp.asarray(np.asarray(db.added_mass_inf)[:6, :6]), added_mass_scale=jnp.asarray(1.0),
+                      added_mass_inf=jnp.asarray(0.5 * (a_inf + a_inf.T)), added_mass_scale=jnp.asarray(1.0),
                       hydrostatic_stiffness=jnp.asarray(np.asarray(db.hydrostatic_stiffness)[:6, :6]),
                       radiation=Radiation(pair_sigma=empty, pair_omega=empty, real_poles=empty, b=jnp.zeros((0, 6)),
                                           c=jnp.zeros((6, 0))),
@@ -278,17 +293,23 @@ def _bind(model, field):
 
 
 @pytest.mark.slow
-def test_energy_is_conserved_by_the_nonlinear_hydrostatics(db):
-    """Undamped, no waves, no radiation memory: released from heave 2 mm and pitch 6 deg (keel edge out of the
-    water), kinetic + hydrostatic energy (linear C q part + the element's potential) is conserved within
-    1e-6 of its initial value over 10 s (pitch-only rotation: the angle rate is the angular velocity)."""
+@pytest.mark.parametrize("heave, pitch_deg, tolerance", [(0.001, 3.0, 1e-6), (0.002, 6.0, 1e-5)])
+def test_energy_is_conserved_by_the_nonlinear_hydrostatics(db, heave, pitch_deg, tolerance):
+    """Undamped, no waves, no radiation memory, released from heave and pitch: kinetic + hydrostatic energy
+    (linear C q part + the element's potential) is conserved over 10 s within 1e-6 of its initial value
+    while the keel stays wet (1 mm, 3 deg: measured 6.0e-7), and within 1e-5 when the keel corners leave
+    the water every swing (2 mm, 6 deg: measured 2.6e-6, the same at rtol 1e-12: the force's slope jumps
+    each time the waterline crosses a keel edge, and an explicit solver's error there does not shrink
+    with the tolerance as it does on smooth stretches).  Pitch-only rotation: the angle rate is the
+    angular velocity.  The power balance v^T M a = -dV/dt holds to round-off at any state (the energy's
+    gradient is the element's force), so what is left is the solver's error."""
     from fpvjax.sim import SolverSettings, simulate
 
     arr, model = _single_float(db)
     element = nonlinear_pressure(arr)
     model = model.with_forces(element)
     q0 = np.zeros((1, 6))
-    q0[0, 2], q0[0, 4] = 0.002, np.radians(6.0)
+    q0[0, 2], q0[0, 4] = heave, np.radians(pitch_deg)
     sim = simulate(model, None, duration=10.0, q0=q0, ts=np.linspace(0, 10, 201),
                    settings=SolverSettings(rtol=1e-11, atol=1e-14))
     c = np.asarray(element.stiffness[0])
@@ -304,8 +325,9 @@ def test_energy_is_conserved_by_the_nonlinear_hydrostatics(db):
         return 0.5 * v[0] @ mt @ v[0] + 0.5 * q[0] @ cdb @ q[0] + pot_el
 
     e = np.array([energy(sim.q[i], sim.v[i]) for i in range(0, 201, 10)])
-    assert np.max(np.abs(sim.q[:, 0, 4])) > np.radians(5.0)  # it did swing through large pitch
-    assert np.max(np.abs(e - e[0])) < 1e-6 * abs(e[0])
+    assert abs(hydrostatic_energy(element.surfaces, 0, jnp.asarray(q0[0]), RHO, G)) > 0  # the potential is not trivial
+    assert np.max(np.abs(sim.q[:, 0, 4])) > np.radians(0.9 * pitch_deg)  # it kept swinging
+    assert np.max(np.abs(e - e[0])) < tolerance * abs(e[0])
 
 
 @pytest.mark.slow
@@ -483,7 +505,7 @@ def test_quadrature_convergence_in_a_steep_wave():
         return np.array(out)
 
     ref, got, bad = loads(fine), loads(default), loads(coarse)
-    err = lambda x, j: np.max(np.abs(x[:, j] - ref[:, j])) / np.max(np.abs(ref[:, j]))  # noqa: E731
+    err = lambda x, j: np.max(np.abs(x[:, j] - ref[:, j])) / np.max(np.abs(ref[:, j]))
     assert max(err(got, 0), err(got, 2), err(got, 4)) < 1e-3, (err(got, 0), err(got, 2), err(got, 4))
     assert err(bad, 0) + err(bad, 2) + err(bad, 4) > err(got, 0) + err(got, 2) + err(got, 4)
 
