@@ -233,7 +233,7 @@ def test_netcdf_with_mismatched_time_coordinate_is_refused(tmp_path):
         ("time,body1_surge\n", r"no usable channel: no data rows after the header \(line 1\)"),
         ("t,body1_surge\n0,1\n", r"must have exactly one 'time' column, got \['t', 'body1_surge'\]"),
         ("# attrs: {case: WR3}\ntime,body1_surge\n0,1\n", r"line 1: 'attrs:' is not valid one-line JSON"),
-        ('# attrs: {"kind": "steady"}\ntime,body1_surge\n0,1\n', r"attribute 'kind' must be one of \('regular', 'irregular', 'decay'\)"),
+        ('# attrs: {"kind": "steady"}\ntime,body1_surge\n0,1\n', r"attribute 'kind' must be one of \('regular', 'irregular', 'decay', 'calm'\)"),
     ],
     ids=["short-row", "long-row", "duplicate-time", "nan-time", "unknown", "unit", "units-syntax", "units-column",
          "number", "all-nan", "no-rows", "no-time", "attrs-json", "kind"],
