@@ -64,7 +64,7 @@ def build(n_rows, n_cols, pattern="hinged", case=None):
     if pattern == "ropes":
         from fpvjax.array import lattice_array
 
-        ref = lattice_array(n_rows, n_cols, float_type=arr.float_types[0], gap=0.3, straight_stiffness=2.0e6,
+        ref = lattice_array(n_rows, n_cols, float_type=arr.float_types[0], gap=1.0, straight_stiffness=2.0e6,
                             diagonal_stiffness=2.0e6, mooring=False, environment=arr.environment, scale=1.0, fenders=True,
                             fender_properties=dict(stiffness=2.0e6, damping=2.0e4, max_penetration=0.25, smoothing=2e-3))
         arr = ref.replace(panels=arr.panels)

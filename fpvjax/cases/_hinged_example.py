@@ -3,7 +3,7 @@ catenary moorings, with load cases that combine JONSWAP waves, wind and current.
 
 The pontoon is the reference 1:60 float at full scale (Froude: 4.70 m x 2.90 m, 0.214 m draft,
 2.92 t in sea water of 1025 kg/m^3); neighbours along x are joined by hinges (hinge line along y),
-neighbours along y by two straight ropes across the 0.3 m gap, every facing edge has a fender, and each panel carries
+neighbours along y by two straight ropes across the 1 m gap, every facing edge has a fender, and each panel carries
 8 m^2 of modules tilted 12 deg, 1 m above the water line.  The four outer corners are moored to anchors 40 m out along the
 array diagonal with chain-like catenaries resting on the seabed (water depth 15 m).
 This is data and a builder, not a new physics model: everything is the elements of :mod:`fpvjax.model`.
@@ -35,7 +35,7 @@ def full_scale_pontoon() -> FloatType:
 
 def hinged_array(n_rows: int = 10, n_cols: int = 10, *, hinge_stiffness: float = 5.0e6, hinge_bending: float = 2.0e7,
                  hinge_rotational: float = 1.0e5, fender_stiffness: float = 2.0e6, fender_damping: float = 2.0e4,
-                 rope_stiffness: float = 2.0e6, gap: float = 0.3):
+                 rope_stiffness: float = 2.0e6, gap: float = 1.0):
     """The hinged full-scale array definition (see the module docstring; stiffness in N/m, N m/rad)."""
     env = Environment(water_depth=WATER_DEPTH, rho=RHO, g=9.81, kinematic_viscosity=1.19e-6)
     arr = lattice_array(
