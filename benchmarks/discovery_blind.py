@@ -167,7 +167,9 @@ def table(data: dict) -> str:
         lines.append(f"| {e['scenario']} | {e['kind']} | {e['seed']} | {', '.join(e['accepted']) or 'none'} | "
                      f"{'yes' if e['accepted_in_range'] else 'NO'} | {e['base_heldout']:.3g} -> {e['final_heldout']:.3g} "
                      f"({e['noise_floor']:.3g}) | {verdict} | {e['seconds_discovery']:.0f} ({e.get('load_average', '?')}) |")
-    return "\n".join(lines)
+    notes = [f"- {data['runs'][k]['scenario']} (seed {data['runs'][k]['seed']}): {data['runs'][k]['learned_summary']}"
+             for k in sorted(data["runs"]) if data["runs"][k]["kind"] == "out-of-library"]
+    return "\n".join(lines + ([""] + notes if notes else []))
 
 
 def ranges_table() -> str:
