@@ -31,10 +31,27 @@ import numpy as np
 
 from ..model._excitation import SampledLoad
 from ..model._model import Model, State
+from ._linearise import ModelLinearisation
+from ._rosenbrock import RosenbrockW
 
 
 class SimulationError(RuntimeError):
     """A solve that failed (step-size collapse, too many steps, NaN), with advice."""
+
+
+SOLVERS = ("tsit5", "dopri5", "dopri8", "bosh3", "kvaerno5", "rosw")
+ADJOINTS = ("recursive", "forward", "direct")
+
+
+def _named_solver(name: str):
+    if name == "rosw":
+        return RosenbrockW(ModelLinearisation())
+    table = {"tsit5": diffrax.Tsit5, "dopri5": diffrax.Dopri5, "dopri8": diffrax.Dopri8, "bosh3": diffrax.Bosh3,
+             "kvaerno5": diffrax.Kvaerno5}
+    if name not in table:
+        raise ValueError(f"solver {name!r} is unknown. Suggested solution: use one of {list(SOLVERS)}, or pass a "
+                         "diffrax solver object (e.g. diffrax.Dopri5()).")
+    return table[name]()
 
 
 @dataclass(frozen=True)
@@ -42,46 +59,81 @@ class SolverSettings:
     """Static solver settings.
 
     Attributes:
-        solver: ``"tsit5"``, ``"dopri5"``, ``"dopri8"``, ``"bosh3"`` or ``"kvaerno5"`` (implicit).
+        solver: a diffrax solver object (any ``diffrax.AbstractSolver``), or a shorthand: ``"tsit5"``,
+            ``"dopri5"``, ``"dopri8"``, ``"bosh3"`` (explicit), ``"kvaerno5"`` (implicit, dense Newton) or
+            ``"rosw"``: the Rosenbrock-W method of :mod:`fpvjax.sim._rosenbrock` with the model's structured
+            linearisation (:class:`~fpvjax.sim.ModelLinearisation`), for stiff ropes and lumped-mass lines.
         rtol, atol: relative and absolute tolerances of the step-size controller.
+        controller: a diffrax step-size controller object instead of the PID controller built from
+            rtol/atol (None: that PID controller, or a constant step when ``step`` is set).
         dt0: first step [s] (None: chosen by the solver).
         step: constant step [s] instead of the adaptive controller (None: adaptive).  For
             lumped-mass lines at their physical EA, whose axial modes are undamped and reach
-            ~1e4 rad/s, the explicit step is bounded by stability, not accuracy: ``solver="bosh3"``
-            (stable on the imaginary axis up to h omega = sqrt 3, 3 evaluations per step) with a
-            constant step just below that bound is the cheapest (``benchmarks/mooring_line.py``).
+            ~1e4 rad/s, an explicit step is bounded by stability, not accuracy; ``solver="rosw"``
+            is not (``benchmarks/implicit.py``).
         max_steps: step limit (None: 2000 per simulated second, at least 4096).
-        adjoint: ``"recursive"`` (reverse mode, checkpointed), ``"forward"`` (forward mode) or ``"direct"``.
+        adjoint: a diffrax adjoint object, or ``"recursive"`` (reverse mode, checkpointed), ``"forward"``
+            (forward mode) or ``"direct"``.
         checkpoints: checkpoints of the reverse pass.  None: 250 per simulated second
             (about the step count of the reference cases, so the reverse pass recomputes
             little: 3.3x the forward cost instead of 4.4x with diffrax's default, for
             roughly 3 kB of memory per checkpoint).
     """
 
-    solver: str = "tsit5"
+    solver: str | diffrax.AbstractSolver = "tsit5"
     rtol: float = 1e-6
     atol: float = 1e-9
     dt0: float | None = None
     step: float | None = None
     max_steps: int | None = None
-    adjoint: str = "recursive"
+    adjoint: str | diffrax.AbstractAdjoint = "recursive"
     checkpoints: int | None = None
     progress: bool = False
+    controller: diffrax.AbstractStepSizeController | None = None
+
+    def __post_init__(self):
+        if isinstance(self.solver, str):
+            if self.solver not in SOLVERS:
+                _named_solver(self.solver)
+        elif not isinstance(self.solver, diffrax.AbstractSolver):
+            raise TypeError(f"solver must be a name or a diffrax solver object, got {type(self.solver).__name__}. "
+                            f"Suggested solution: one of {list(SOLVERS)} or e.g. diffrax.Tsit5().")
+        if isinstance(self.adjoint, str):
+            if self.adjoint not in ADJOINTS:
+                raise ValueError(f"adjoint {self.adjoint!r} is unknown. Suggested solution: one of {list(ADJOINTS)}, "
+                                 "or a diffrax adjoint object.")
+        elif not isinstance(self.adjoint, diffrax.AbstractAdjoint):
+            raise TypeError(f"adjoint must be a name or a diffrax adjoint object, got {type(self.adjoint).__name__}. "
+                            "Suggested solution: 'recursive', 'forward', 'direct' or e.g. diffrax.ForwardMode().")
+        if self.controller is not None and not isinstance(self.controller, diffrax.AbstractStepSizeController):
+            raise TypeError(f"controller must be a diffrax step-size controller, got {type(self.controller).__name__}. "
+                            "Suggested solution: e.g. diffrax.PIDController(rtol=1e-6, atol=1e-9), or None.")
+        if self.max_steps is not None and (isinstance(self.max_steps, bool) or not isinstance(self.max_steps, int)
+                                           or self.max_steps < 1):
+            raise ValueError(f"max_steps must be a positive integer, got {self.max_steps!r}.")
+
+    @property
+    def solver_name(self) -> str:
+        """The shorthand, or the diffrax class name of a solver object (for reports and ``--json``)."""
+        return self.solver if isinstance(self.solver, str) else type(self.solver).__name__
+
+    @property
+    def is_implicit(self) -> bool:
+        """A solver that factors a dense Jacobian of the whole state (diffrax's implicit Runge-Kutta methods)."""
+        return isinstance(self.make_solver(), diffrax.AbstractImplicitSolver)
 
     def make_progress_meter(self):
         """A tqdm bar on stderr over simulated time when ``progress`` is set (diffrax's meter)."""
         return diffrax.TqdmProgressMeter(refresh_steps=200) if self.progress else diffrax.NoProgressMeter()
 
     def make_solver(self):
-        table = {"tsit5": diffrax.Tsit5, "dopri5": diffrax.Dopri5, "dopri8": diffrax.Dopri8, "bosh3": diffrax.Bosh3,
-                 "kvaerno5": diffrax.Kvaerno5}
-        if self.solver not in table:
-            raise ValueError(f"solver {self.solver!r} is unknown. Suggested solution: use one of {sorted(table)}.")
-        return table[self.solver]()
+        return _named_solver(self.solver) if isinstance(self.solver, str) else self.solver
 
     def make_controller(self, norm=None):
-        """PID step-size control with rtol/atol (error ``norm``: None for diffrax's RMS norm), or a constant
-        step when ``step`` is set."""
+        """The controller object if given; else PID step-size control with rtol/atol (error ``norm``: None for
+        diffrax's RMS norm), or a constant step when ``step`` is set."""
+        if self.controller is not None:
+            return self.controller
         if self.step is not None:
             if not self.step > 0:
                 raise ValueError(f"step must be a positive time step in seconds, got {self.step!r}.")
@@ -89,6 +141,8 @@ class SolverSettings:
         return diffrax.PIDController(rtol=self.rtol, atol=self.atol, **({} if norm is None else {"norm": norm}))
 
     def make_adjoint(self, duration=None):
+        if not isinstance(self.adjoint, str):
+            return self.adjoint
         if self.adjoint == "recursive":
             checkpoints = self.checkpoints
             if checkpoints is None and isinstance(duration, (int, float)):
@@ -96,9 +150,7 @@ class SolverSettings:
             return diffrax.RecursiveCheckpointAdjoint(checkpoints=checkpoints)
         if self.adjoint == "forward":
             return diffrax.ForwardMode()
-        if self.adjoint == "direct":
-            return diffrax.DirectAdjoint()
-        raise ValueError(f"adjoint {self.adjoint!r} is unknown. Suggested solution: 'recursive', 'forward' or 'direct'.")
+        return diffrax.DirectAdjoint()
 
 
 def _vector_field(t, y, args):
@@ -236,16 +288,73 @@ class Simulation:
     body_names: tuple
 
 
-def _explain(result, settings: SolverSettings, max_steps: int) -> str:
-    msg = str(diffrax.RESULTS[result]) if hasattr(diffrax.RESULTS, "__getitem__") else str(result)
+#: What ``_explain`` suggests for a stiff model: only options that run at a usable speed (``benchmarks/implicit.py``).
+STIFF_ADVICE = "solver='rosw' (linearly implicit: stiff ropes and lumped-mass lines do not limit its step)"
+
+
+def _result_name(result) -> str:
+    """The diffrax result's name and message, e.g. ``singular (...)``."""
+    for name in ("max_steps_reached", "dt_min_reached", "singular", "breakdown", "nonlinear_divergence",
+                 "nonlinear_max_steps_reached", "max_steps_rejected", "internal_error", "event_occurred"):
+        item = getattr(diffrax.RESULTS, name, None)
+        if item is not None and bool(result == item):
+            return f"{name}: {diffrax.RESULTS[item]}" if diffrax.RESULTS[item] else name
+    return str(result)
+
+
+def _explain(result, settings: SolverSettings, max_steps: int, where: str = "") -> str:
+    """Why the solve failed and what to change.  ``where``: e.g. ``" near t = 3.1 s (rope3_tension ...)"``."""
+    name = settings.solver_name
     if result == diffrax.RESULTS.max_steps_reached:
-        return (f"the solver reached max_steps = {max_steps} before the end. Suggested solution: raise max_steps, "
-                f"loosen rtol/atol (now {settings.rtol:g}/{settings.atol:g}), or use solver='kvaerno5' if the model is stiff "
-                "(very stiff ropes or lines).")
-    if result == diffrax.RESULTS.dt_min_reached or "step" in msg.lower():
-        return (f"the step size collapsed ({msg}). Suggested solution: check for unphysical parameters "
-                "(negative mass, stiffness or damping), soften very stiff elements, or use solver='kvaerno5'.")
-    return f"the solve failed: {msg}. Suggested solution: check the parameters and loosen the tolerances."
+        alternative = STIFF_ADVICE if name != "rosw" else "a looser rtol (the implicit steps are bound by accuracy)"
+        return (f"the solver ({name}) reached max_steps = {max_steps} before the end{where}. Suggested solution: raise "
+                f"max_steps (--max-steps on the command line), loosen rtol/atol (now {settings.rtol:g}/{settings.atol:g}), "
+                f"or use {alternative} if the model is stiff (stiff ropes or lumped-mass lines).")
+    if result == diffrax.RESULTS.singular:
+        return (f"the solve failed with diffrax's code {_result_name(result)}{where}: the implicit stage's linear system "
+                "(I - h gamma J) is singular or non-finite. Suggested solution: check for unphysical parameters "
+                "(negative mass, stiffness or damping, zero line length) or use an explicit solver (solver='tsit5').")
+    if result == diffrax.RESULTS.dt_min_reached:
+        return (f"the step size collapsed ({_result_name(result)}){where}. Suggested solution: check for unphysical "
+                f"parameters (negative mass, stiffness or damping), soften very stiff elements, or use {STIFF_ADVICE}.")
+    return (f"the solve failed with diffrax's code {_result_name(result)}{where}. Suggested solution: check the "
+            "parameters and loosen the tolerances.")
+
+
+def _first_bad_time(times, arrays):
+    """The first of ``times`` at which any of ``arrays`` (nt, ...) is non-finite, or None."""
+    bad = np.zeros(len(times), bool)
+    for a in arrays:
+        a = np.asarray(a)
+        if a.size:
+            bad |= ~np.isfinite(a.reshape(len(times), -1)).all(axis=1)
+    return float(times[int(np.argmax(bad))]) if bad.any() else None
+
+
+def _failure_site(model: Model, t_tension, tension: State) -> str:
+    """Where a failed or non-finite solve went wrong: the time of the first non-finite saved state and the
+    output channel that changed fastest just before it (the element that most likely set the step)."""
+    leaves = [tension.q, tension.v] + jax.tree_util.tree_leaves(tension.elements)
+    t_bad = _first_bad_time(t_tension, leaves)
+    if t_bad is None:
+        return ""
+    i = int(np.searchsorted(t_tension, t_bad))
+    text = f" near t = {t_bad:.4g} s"
+    if i >= 2 and model.forces:
+        jumps = {}
+        for k, e in enumerate(model.forces):
+            def at(t, y, e=e, k=k):
+                return e.outputs(t, y.q, y.v, None if y.elements is None else y.elements[k], model)
+
+            pick = jax.tree_util.tree_map(lambda x: x[i - 2:i], tension)
+            for name, val in jax.vmap(at)(jnp.asarray(t_tension[i - 2:i]), pick).items():
+                val = np.asarray(val)
+                if np.all(np.isfinite(val)):
+                    jumps[(e.name, name)] = abs(float(val[1] - val[0]))
+        if jumps:
+            element, channel = max(jumps, key=jumps.get)
+            text += f" (the fastest-changing output just before: {channel} of element {element!r})"
+    return text
 
 
 def check_model(model: Model) -> None:
@@ -311,15 +420,18 @@ def simulate(
 
     y0 = with_element_states(model.initial_state(q0, v0), elements0)
     ys, result, steps = solve(model, load, y0, (jnp.asarray(t_motion), jnp.asarray(t_tension)), float(duration), settings, max_steps)
-    if result != diffrax.RESULTS.successful:
-        raise SimulationError(_explain(result, settings, max_steps))
     motion, tension = ys
+    if result != diffrax.RESULTS.successful:
+        raise SimulationError(_explain(result, settings, max_steps, _failure_site(model, t_tension, tension)))
     q, v = np.asarray(motion.q), np.asarray(motion.v)
-    if not (np.all(np.isfinite(q)) and np.all(np.isfinite(v))):
-        bad = int(np.argmax(~np.isfinite(q).reshape(len(t_motion), -1).all(axis=1)))
+    t_bad = _first_bad_time(t_motion, [q, v])
+    t_bad_tension = _first_bad_time(t_tension, [tension.q, tension.v] + jax.tree_util.tree_leaves(tension.elements))
+    if t_bad is not None or t_bad_tension is not None:
+        t_first = min(t for t in (t_bad, t_bad_tension) if t is not None)
         raise SimulationError(
-            f"the solution became non-finite near t = {t_motion[bad]:.4g} s. Suggested solution: check for unphysical "
-            "parameters (negative mass or stiffness), a wave load outside the database, or tighten rtol/atol."
+            f"the solution became non-finite near t = {t_first:.4g} s (coordinates, velocities or element states). "
+            "Suggested solution: check for unphysical parameters (negative mass or stiffness), a wave load outside "
+            "the database, or tighten rtol/atol."
         )
     outputs = element_outputs(model, jnp.asarray(t_tension), tension)
     eta = np.asarray(jax.vmap(load.elevation)(jnp.asarray(t_motion))) if load is not None else np.zeros_like(t_motion)

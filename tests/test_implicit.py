@@ -1,0 +1,192 @@
+"""The Rosenbrock-W solver (``solver="rosw"``): its order and damping against theory, the structured linear
+solve against a dense one, and the solver settings that take diffrax objects."""
+
+import diffrax
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+import scipy.linalg
+from jax.flatten_util import ravel_pytree
+
+from fpvjax.sim import SolverSettings
+from fpvjax.sim._linearise import ModelLinearisation
+from fpvjax.sim._rosenbrock import DenseLinearisation, RosenbrockW, stability_function
+from fpvjax.sim._simulate import _explain, _first_bad_time, _vector_field
+
+
+def _two_floats(omega_slow=1.0, omega_fast=1000.0, m1=1.0, m2=2.0):
+    """Two masses on soft springs to ground joined by a stiff spring: y = (x1, x2, v1, v2), y' = A y."""
+    k = omega_slow ** 2 * m1  # ground springs scaled so that the in-phase mode is at ~omega_slow
+    mass = np.diag([m1, m2])
+    stiff = np.array([[k, 0.0], [0.0, k * m2 / m1]])
+    lam = np.linalg.eigvalsh(np.linalg.inv(mass) @ stiff)[0]
+    # coupling K: the out-of-phase mode's frequency is omega_fast
+    kc = (omega_fast ** 2 - lam) / (1.0 / m1 + 1.0 / m2)
+    kmat = stiff + kc * np.array([[1.0, -1.0], [-1.0, 1.0]])
+    a = np.block([[np.zeros((2, 2)), np.eye(2)], [-np.linalg.solve(mass, kmat), np.zeros((2, 2))]])
+    w2, vec = np.linalg.eig(np.linalg.solve(mass, kmat))
+    order = np.argsort(w2.real)
+    return a, np.sqrt(w2.real[order]), vec[:, order].real
+
+
+@pytest.mark.parametrize("periods, rtol", [(10, 1e-8), pytest.param(100, 3e-9, marks=pytest.mark.slow)])
+def test_two_floats_joined_by_a_stiff_spring_match_the_matrix_exponential(periods, rtol):
+    """Error 1.8e-6 at rtol 1e-8 over 100 periods, proportional to rtol (order 3: ~150 steps per slow period)."""
+    a, omega, modes = _two_floats()
+    assert omega[1] == pytest.approx(1000.0, rel=1e-12) and omega[0] == pytest.approx(1.0, rel=1e-9)
+    y0 = np.concatenate([modes[:, 0] / np.max(np.abs(modes[:, 0])), [0.0, 0.0]])  # the slow mode only
+    t1 = periods * 2 * np.pi / omega[0]
+    ts = np.linspace(0.0, t1, 20 * periods + 1)
+    exact = np.stack([scipy.linalg.expm(a * t) @ y0 for t in ts])
+    am = jnp.asarray(a)
+    sol = diffrax.diffeqsolve(diffrax.ODETerm(lambda t, y, args: am @ y), RosenbrockW(DenseLinearisation()), 0.0, t1,
+                              1e-3, jnp.asarray(y0), saveat=diffrax.SaveAt(ts=jnp.asarray(ts)),
+                              stepsize_controller=diffrax.PIDController(rtol=rtol, atol=rtol * 1e-2), max_steps=400_000)
+    err = np.max(np.abs(np.asarray(sol.ys) - exact)) / np.max(np.abs(exact))
+    assert err < 1e-6
+    # the steps are far beyond any explicit method's stability limit on the stiff mode (|h omega| <= s - 1)
+    mean_step = t1 / int(sol.stats["num_steps"])
+    assert mean_step * omega[1] > 10.0
+
+
+@pytest.mark.parametrize("h_omega", [0.5, 2.0, 20.0, 1000.0])
+def test_stiff_mode_damping_per_step_is_the_stability_function(h_omega):
+    omega, n = 377.0, 3  # the ropes' float-yaw mode
+    h = h_omega / omega
+    am = jnp.array([[0.0, 1.0], [-omega ** 2, 0.0]])
+    sol = diffrax.diffeqsolve(diffrax.ODETerm(lambda t, y, args: am @ y), RosenbrockW(DenseLinearisation()), 0.0,
+                              n * h, h, jnp.array([1.0, 0.0]), stepsize_controller=diffrax.ConstantStepSize())
+    x, v = np.asarray(sol.ys[-1])
+    measured = np.hypot(x, v / omega) ** (1.0 / n)  # the modal norm: both eigenvalues +-i omega decay alike
+    theory = abs(stability_function(1j * h_omega))
+    assert measured == pytest.approx(theory, rel=1e-9)
+    # L-stability: a mode far above 1/h is removed, not resolved; near omega h = 0.5 it is kept within 0.1 %
+    if h_omega >= 1000:
+        assert theory < 3e-3
+    if h_omega <= 0.5:
+        assert theory > 0.999
+
+
+def test_rosenbrock_w_is_third_order_for_any_jacobian():
+    class Fixed(DenseLinearisation):
+        jac: jnp.ndarray
+
+        def linearise(self, fun, t, y, args):
+            return self.jac
+
+    def f(t, y, args):
+        return jnp.array([y[1], (1 - y[0] ** 2) * y[1] - y[0] + jnp.sin(t)])
+
+    y0 = jnp.array([2.0, 0.0])
+    ref = diffrax.diffeqsolve(diffrax.ODETerm(f), diffrax.Dopri8(), 0.0, 2.0, 1e-3, y0, max_steps=100_000,
+                              stepsize_controller=diffrax.PIDController(rtol=1e-13, atol=1e-13)).ys[-1]
+    for lin in (DenseLinearisation(), Fixed(jnp.zeros((2, 2))), Fixed(jnp.array([[0.3, 1.0], [-2.0, -1.0]]))):
+        errs = [float(jnp.linalg.norm(diffrax.diffeqsolve(diffrax.ODETerm(f), RosenbrockW(lin), 0.0, 2.0, 2.0 / n, y0,
+                                                          max_steps=10_000).ys[-1] - ref)) for n in (40, 80, 160)]
+        orders = np.log2(np.array(errs[:-1]) / np.array(errs[1:]))
+        assert np.all(orders > 2.85), (lin, orders)
+
+
+def _linear_system_errors(model, rng):
+    """max |u - u_dense| / max |u_dense| of (I - gJ) u = r, structured vs dense (exact jacfwd, LU)."""
+    q0 = 1e-3 * rng.standard_normal((model.n_bodies, 6))
+    y0 = model.initial_state(q0, 1e-2 * rng.standard_normal(q0.shape))
+    flat, unravel = ravel_pytree(y0)
+    flat = flat + 1e-5 * jnp.asarray(rng.standard_normal(flat.shape))
+    args = (model, None, model.inverse_mass_matrix(), unravel)
+
+    def fun(y):
+        return _vector_field(0.3, y, args)
+
+    jac = jax.jacfwd(fun)(flat)
+    lin = ModelLinearisation()
+    errors = []
+    for g in (1e-3, 1e-2, 1e-1):
+        factored = lin.factor(lin.linearise(fun, 0.3, flat, args), g)
+        r = jnp.asarray(rng.standard_normal(flat.shape))
+        u = lin.solve(factored, r)
+        dense = jnp.linalg.solve(jnp.eye(flat.size) - g * jac, r)
+        errors.append(float(jnp.max(jnp.abs(u - dense)) / jnp.max(jnp.abs(dense))))
+    return errors
+
+
+@pytest.mark.parametrize("kind", ["quasi-static", "lumped"])
+def test_structured_solve_equals_the_dense_solve_on_the_moored_3x2(db, array, kind):
+    from fpvjax.model import assemble, mooring_from_array, ropes_from_array
+
+    model = assemble(array, db, forces=(ropes_from_array(array),) + mooring_from_array(array, model=kind))
+    errors = _linear_system_errors(model, np.random.default_rng(1))
+    assert max(errors) < 1e-10, errors
+
+
+def test_structured_solve_equals_the_dense_solve_on_a_6x6_lattice(db):
+    """Per-float radiation pieces and 6 nb = 216 float DOFs: the structured J is the exact Jacobian there too."""
+    import dataclasses
+
+    from fpvjax.array import lattice_array
+    from fpvjax.hydro import HydroDatabase
+    from fpvjax.model import assemble, ropes_from_array
+
+    arr = lattice_array(6, 6, mooring=False)
+    nb, n = arr.n_floats, 6 * arr.n_floats
+    s = slice(0, 6)
+    am, bb = np.zeros((db.omega.size, n, n)), np.zeros((db.omega.size, n, n))
+    ainf, c, m = np.zeros((n, n)), np.zeros((n, n)), np.zeros((n, n))
+    for i in range(nb):
+        t = slice(6 * i, 6 * i + 6)
+        am[:, t, t], bb[:, t, t], ainf[t, t] = db.added_mass[:, s, s], db.radiation_damping[:, s, s], db.added_mass_inf[s, s]
+        c[t, t], m[t, t] = db.hydrostatic_stiffness[s, s], db.inertia[s, s]
+    exc = np.tile(db.excitation[:, :, s], (1, 1, nb))
+    lat = HydroDatabase(omega=db.omega, heading=db.heading, body_names=arr.float_names,
+                        body_positions=np.array([[f.x, f.y] for f in arr.floats]), added_mass=am, radiation_damping=bb,
+                        added_mass_inf=ainf, excitation=exc, froude_krylov=exc, diffraction=0 * exc,
+                        hydrostatic_stiffness=c, inertia=m, wavenumber=db.wavenumber, water_depth=db.water_depth,
+                        rho=db.rho, g=db.g)
+    del dataclasses
+    model = assemble(arr, lat, radiation="per-float", forces=(ropes_from_array(arr),))
+    assert model.block_mass and model.n_bodies == 36
+    errors = _linear_system_errors(model, np.random.default_rng(2))
+    assert max(errors) < 1e-10, errors
+
+
+def test_solver_settings_take_diffrax_objects():
+    pid = diffrax.PIDController(rtol=1e-5, atol=1e-8)
+    st = SolverSettings(solver=diffrax.Dopri5(), controller=pid, adjoint=diffrax.ForwardMode())
+    assert isinstance(st.make_solver(), diffrax.Dopri5) and st.make_controller() is pid
+    assert isinstance(st.make_adjoint(), diffrax.ForwardMode) and st.solver_name == "Dopri5"
+    assert isinstance(SolverSettings(solver="rosw").make_solver(), RosenbrockW)
+    assert isinstance(SolverSettings(solver="rosw").make_solver().linearisation, ModelLinearisation)
+    with pytest.raises(ValueError, match="solver 'rk4' is unknown. Suggested solution: use one of"):
+        SolverSettings(solver="rk4")
+    with pytest.raises(TypeError, match="solver must be a name or a diffrax solver object, got int"):
+        SolverSettings(solver=3)
+    with pytest.raises(TypeError, match="controller must be a diffrax step-size controller, got str"):
+        SolverSettings(controller="pid")
+    with pytest.raises(TypeError, match="adjoint must be a name or a diffrax adjoint object, got float"):
+        SolverSettings(adjoint=1.0)
+    with pytest.raises(ValueError, match="max_steps must be a positive integer, got 0"):
+        SolverSettings(max_steps=0)
+
+
+def test_failure_explanations_keep_the_real_code():
+    st = SolverSettings()
+    singular = _explain(diffrax.RESULTS.singular, st, 100)
+    assert "singular" in singular and "step size collapsed" not in singular
+    other = _explain(diffrax.RESULTS.max_steps_rejected, st, 100)
+    assert "max_steps_rejected" in other and "singular" not in other
+    steps = _explain(diffrax.RESULTS.max_steps_reached, st, 100, " near t = 3 s")
+    assert "max_steps = 100" in steps and "near t = 3 s" in steps and "solver='rosw'" in steps
+    assert "kvaerno5" not in steps  # 0.04x real time on the moored model: not a usable suggestion
+
+
+def test_non_finite_time_comes_from_every_saved_state():
+    t = np.linspace(0.0, 1.0, 11)
+    q, v, line = np.zeros((11, 2)), np.zeros((11, 2)), np.zeros((11, 3))
+    v[4, 1] = np.nan  # the velocity goes first; the coordinates only a sample later
+    q[5:] = np.nan
+    line[3, 0] = np.inf
+    assert _first_bad_time(t, [q]) == pytest.approx(0.5)
+    assert _first_bad_time(t, [q, v]) == pytest.approx(0.4)
+    assert _first_bad_time(t, [q, v, line]) == pytest.approx(0.3)
+    assert _first_bad_time(t, [np.zeros((11, 2))]) is None
