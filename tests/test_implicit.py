@@ -15,7 +15,7 @@ from fpvjax.sim._rosenbrock import DenseLinearisation, RosenbrockW, stability_fu
 from fpvjax.sim._simulate import _explain, _first_bad_time, _vector_field
 
 
-def _two_floats(omega_slow=1.0, omega_fast=1000.0, m1=1.0, m2=2.0):
+def _two_floats(omega_slow=1.0, omega_fast=1.0e4, m1=1.0, m2=2.0):
     """Two masses on soft springs to ground joined by a stiff spring: y = (x1, x2, v1, v2), y' = A y."""
     k = omega_slow ** 2 * m1  # ground springs scaled so that the in-phase mode is at ~omega_slow
     mass = np.diag([m1, m2])
@@ -34,7 +34,7 @@ def _two_floats(omega_slow=1.0, omega_fast=1000.0, m1=1.0, m2=2.0):
 def test_two_floats_joined_by_a_stiff_spring_match_the_matrix_exponential(periods, rtol):
     """Error 1.8e-6 at rtol 1e-8 over 100 periods, proportional to rtol (order 3: ~150 steps per slow period)."""
     a, omega, modes = _two_floats()
-    assert omega[1] == pytest.approx(1000.0, rel=1e-12) and omega[0] == pytest.approx(1.0, rel=1e-9)
+    assert omega[1] == pytest.approx(1.0e4, rel=1e-12) and omega[0] == pytest.approx(1.0, rel=1e-9)
     y0 = np.concatenate([modes[:, 0] / np.max(np.abs(modes[:, 0])), [0.0, 0.0]])  # the slow mode only
     t1 = periods * 2 * np.pi / omega[0]
     ts = np.linspace(0.0, t1, 20 * periods + 1)
@@ -45,9 +45,9 @@ def test_two_floats_joined_by_a_stiff_spring_match_the_matrix_exponential(period
                               stepsize_controller=diffrax.PIDController(rtol=rtol, atol=rtol * 1e-2), max_steps=400_000)
     err = np.max(np.abs(np.asarray(sol.ys) - exact)) / np.max(np.abs(exact))
     assert err < 1e-6
-    # the steps are far beyond any explicit method's stability limit on the stiff mode (|h omega| <= s - 1)
+    # the steps are far beyond any explicit method's stability limit on the stiff mode (|h omega| <= s - 1 <= 6)
     mean_step = t1 / int(sol.stats["num_steps"])
-    assert mean_step * omega[1] > 10.0
+    assert mean_step * omega[1] > 20.0
 
 
 @pytest.mark.parametrize("h_omega", [0.5, 2.0, 20.0, 1000.0])
@@ -103,9 +103,9 @@ def _linear_system_errors(model, rng):
     lin = ModelLinearisation()
     errors = []
     for g in (1e-3, 1e-2, 1e-1):
-        factored = lin.factor(lin.linearise(fun, 0.3, flat, args), g)
+        factored = lin.factor(lin.linearise(fun, 0.3, flat, args), g, args)
         r = jnp.asarray(rng.standard_normal(flat.shape))
-        u = lin.solve(factored, r)
+        u = lin.solve(factored, r, args)
         dense = jnp.linalg.solve(jnp.eye(flat.size) - g * jac, r)
         errors.append(float(jnp.max(jnp.abs(u - dense)) / jnp.max(jnp.abs(dense))))
     return errors
@@ -190,3 +190,104 @@ def test_non_finite_time_comes_from_every_saved_state():
     assert _first_bad_time(t, [q, v]) == pytest.approx(0.4)
     assert _first_bad_time(t, [q, v, line]) == pytest.approx(0.3)
     assert _first_bad_time(t, [np.zeros((11, 2))]) is None
+
+
+def _moored(db, array, kind, case="WR3"):
+    from fpvjax.cases import load_case
+    from fpvjax.model import assemble, mooring_from_array, ropes_from_array, set_parameters
+    from fpvjax.sim import static_equilibrium
+    from fpvjax.waves import wave_load
+
+    model = assemble(array, db, forces=(ropes_from_array(array),) + mooring_from_array(array, model=kind))
+    model = set_parameters(model, load_case(case).parameters())
+    return model, static_equilibrium(model), wave_load(load_case(case).wave(), db)
+
+
+def _rms_errors(model, ref, run, q0):
+    """Largest relative RMS error of the wave-driven motions (surge, heave, pitch of every float, about the
+    reference's mean) and of the rope and line tensions (about their mean: the dynamic part)."""
+    from fpvjax.sim._simulate import element_outputs
+
+    (m_ref, t_ref), (m_run, t_run) = ref, run
+    q_ref, q_run = np.asarray(m_ref.q)[..., [0, 2, 4]], np.asarray(m_run.q)[..., [0, 2, 4]]
+    motion = np.sqrt(np.mean((q_run - q_ref) ** 2, axis=0)) / np.std(q_ref, axis=0)
+    ts = jnp.arange(t_ref.q.shape[0]) / 50.0
+    o_ref, o_run = element_outputs(model, ts, t_ref), element_outputs(model, ts, t_run)
+    tension = {k: np.sqrt(np.mean((o_run[k] - o_ref[k]) ** 2)) / max(np.std(o_ref[k]), 1e-3 * np.mean(np.abs(o_ref[k])))
+               for k in o_ref if k.endswith("_tension") and np.std(o_ref[k]) > 0}
+    return float(motion.max()), max(tension.values())
+
+
+@pytest.mark.parametrize("kind, duration", [("quasi-static", 3.0), pytest.param("lumped", 3.0, marks=pytest.mark.slow)])
+def test_moored_wr3_matches_the_explicit_reference(db, array, kind, duration):
+    from fpvjax.sim import solve
+
+    model, q0, load = _moored(db, array, kind)
+    y0 = model.initial_state(q0)
+    t_save = (jnp.arange(0.0, duration + 1e-12, 1 / 120), jnp.arange(0.0, duration + 1e-12, 1 / 50))
+    ref, ok_ref, _ = solve(model, load, y0, t_save, duration, SolverSettings(rtol=1e-9, atol=1e-12), 10 ** 7)
+    run, ok, steps = solve(model, load, y0, t_save, duration, SolverSettings(solver="rosw", rtol=1e-4, atol=1e-7), 10 ** 6)
+    assert ok_ref == diffrax.RESULTS.successful and ok == diffrax.RESULTS.successful
+    motion, tension = _rms_errors(model, ref, run, q0)
+    assert motion < 5e-3 and tension < 1e-2, (motion, tension, int(steps))
+
+
+def test_gradients_through_the_implicit_solver_match_central_differences(db, array):
+    """Reverse mode (checkpointed) and forward mode through ROS34PW2 on constant steps (the discrete map is then
+    smooth in the parameters): d loss / d (damping scale, rope stiffness, line EA) against central differences."""
+    from fpvjax.sim import solve
+
+    model, q0, load = _moored(db, array, "quasi-static")
+    duration, step = 0.5, 2e-3
+    t_save = (jnp.arange(0.0, duration + 1e-12, 1 / 120), jnp.arange(0.0, duration + 1e-12, 1 / 50))
+    y0 = model.initial_state(q0)
+
+    def loss(x, adjoint="recursive"):
+        m = eqx_tree_scale(model, x)
+        st = SolverSettings(solver="rosw", step=step, adjoint=adjoint)
+        (motion, tension), _, _ = solve(m, load, y0, t_save, duration, st, 1000)
+        return jnp.sum((motion.q[:, :, 0] - q0[None, :, 0]) ** 2) + 1e-6 * jnp.sum(motion.v[:, :, 5] ** 2)
+
+    x0 = jnp.ones(3)
+    grad = np.asarray(jax.grad(loss)(x0))
+    forward = np.asarray(jax.jacfwd(lambda x: loss(x, "forward"))(x0))
+    fd = []
+    for i in range(3):
+        d = 1e-4 * np.eye(3)[i]
+        fd.append((float(loss(x0 + d)) - float(loss(x0 - d))) / 2e-4)
+    fd = np.array(fd)
+    assert np.all(np.abs(fd) > 0)
+    np.testing.assert_allclose(grad, fd, rtol=1e-4)
+    np.testing.assert_allclose(forward, grad, rtol=1e-8)
+
+
+def eqx_tree_scale(model, x):
+    """The model with the linear damping, the rope stiffness and the lines' EA scaled by x[0], x[1], x[2]."""
+    import equinox as eqx
+
+    m = eqx.tree_at(lambda m: m.damping_linear, model, model.damping_linear * x[0])
+    ropes = m.element("ropes")
+    moor = m.element("mooring")
+    return m.with_forces(eqx.tree_at(lambda e: e.stiffness, ropes, ropes.stiffness * x[1]),
+                         eqx.tree_at(lambda e: e.ea, moor, moor.ea * x[2]))
+
+
+def test_vmap_of_the_implicit_solve_equals_a_loop(db, array):
+    from fpvjax.sim import solve
+
+    model, q0, load = _moored(db, array, "quasi-static")
+    duration = 0.3
+    t_save = (jnp.arange(0.0, duration + 1e-12, 1 / 120), jnp.arange(0.0, duration + 1e-12, 1 / 50))
+    y0 = model.initial_state(q0)
+    st = SolverSettings(solver="rosw", rtol=1e-5, atol=1e-8)
+
+    def run(x):
+        (motion, _), _, steps = solve(eqx_tree_scale(model, x), load, y0, t_save, duration, st, 10_000)
+        return motion.q, steps
+
+    xs = jnp.array([[1.0, 1.0, 1.0], [2.0, 0.5, 1.5]])
+    batched, steps = jax.vmap(run)(xs)
+    for i in range(2):
+        single, n = run(xs[i])
+        np.testing.assert_allclose(np.asarray(batched[i]), np.asarray(single), rtol=0, atol=1e-12)
+        assert int(steps[i]) == int(n)

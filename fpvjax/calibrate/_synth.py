@@ -73,10 +73,10 @@ def offset_array(offset, n_bodies: int) -> np.ndarray:
 
 
 @eqx.filter_jit
-def _truth_channels(model, load, t_motion, t_tension, duration, q0):
+def _truth_channels(model, load, t_motion, t_tension, duration, q0, settings=None):
     from ..sim import channels
 
-    return channels(model, load, t_motion, t_tension, duration=duration, q0=q0)
+    return channels(model, load, t_motion, t_tension, duration=duration, q0=q0, settings=settings)
 
 
 def _sample_times(duration: float, rate: float) -> np.ndarray:
@@ -115,6 +115,7 @@ def synthesize(
     effects: tuple = (),
     db=None,
     mooring: str = "quasi-static",
+    settings=None,
 ) -> Run:
     """A synthetic tank run of ``case``: the truth simulated, sampled and degraded (see the module doc).
 
@@ -136,6 +137,7 @@ def synthesize(
             discrepancy workflow); their names are recorded in the truth.
         db: hydro database (default loaded for ``array``).
         mooring: mooring model of the assembled truth (``quasi-static``, ``lumped``, ``auto``).
+        settings: solver settings of the truth simulation (:class:`fpvjax.sim.SolverSettings`; default Tsit5).
     Returns:
         a :class:`fpvjax.io.Run` in the measured-run format with attributes ``source`` and ``truth``.
     Raises:
@@ -181,9 +183,11 @@ def synthesize(
     sim_m, sim_t = np.maximum(t_motion - offset, 0.0), np.maximum(t_tension - offset, 0.0)
     sim_duration = duration + _margin(offset)
     load = wave_load(case.wave(), db, duration=sim_duration + 1.0) if case.is_wave else None
-    out, result = _truth_channels(model, load, jnp.asarray(sim_m), jnp.asarray(sim_t), sim_duration, jnp.asarray(q0))
+    out, result = _truth_channels(model, load, jnp.asarray(sim_m), jnp.asarray(sim_t), sim_duration, jnp.asarray(q0),
+                                  settings)
     out = {k: np.asarray(v) for k, v in out.items()}
-    check_result(result, max_steps=default_max_steps(sim_duration), values=out)
+    check_result(result, settings, (settings.max_steps if settings else None) or default_max_steps(sim_duration),
+                 values=out)
 
     channels, channel_attrs = {}, {}
     for name, x in out.items():

@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
-from ._common import CliError, array_from, emit, parse_params, split_assignment
+from ._common import CliError, add_solver_arguments, array_from, emit, parse_params, solver_settings, split_assignment
 
 
 def register(sub):
@@ -27,6 +27,7 @@ def register(sub):
     p.add_argument("--array", help="array definition TOML (default: the reference 3x2)")
     p.add_argument("--cases", help="TOML file with extra [[case]] definitions")
     p.add_argument("--mooring", choices=("quasi-static", "lumped", "auto"), default="quasi-static")
+    add_solver_arguments(p)
     p.add_argument("--report", metavar="DIR", help="write calibration.json and plots (overlays, loss history) into DIR")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=run)
@@ -84,7 +85,8 @@ def run(args):
     channels = [c.strip() for c in args.channels.split(",") if c.strip()] if args.channels else None
     result = calibrate(paths, args.fit, method=args.method, progress=not args.json, model=model, db=db, params=fixed,
                        initial=initial, bounds=bounds, channels=channels, weights=_weights(args.weight), loss=args.loss,
-                       t_start=args.t_start, fit_time_offset=not args.no_time_offset, cases_file=args.cases, **options)
+                       t_start=args.t_start, fit_time_offset=not args.no_time_offset, cases_file=args.cases,
+                       settings=solver_settings(args, args.mooring), **options)
     out = result.to_dict()
     if report is not None:
         written = write_report(result, report)

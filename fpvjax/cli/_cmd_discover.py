@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from ._common import CliError, array_from, emit
+from ._common import CliError, add_solver_arguments, array_from, emit, solver_settings
 
 
 def register(sub):
@@ -26,6 +26,7 @@ def register(sub):
     p.add_argument("--learned", action="store_true", help="if no library effect fits a non-white residual, train the "
                                                           "learned correction and regress it onto the library")
     p.add_argument("--report", metavar="DIR", help="write summary.md, result.json and plots into DIR")
+    add_solver_arguments(p, max_steps_flag="--solver-max-steps")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=run)
 
@@ -55,7 +56,7 @@ def run(args):
                       min_gain=args.min_gain, max_steps=args.max_steps, n_refine=args.refine, learned=args.learned,
                       backward=not args.no_backward,
                       array=array_from(args.array),
-                      t_start=args.t_start, progress=not args.json)
+                      t_start=args.t_start, progress=not args.json, settings=solver_settings(args))
     out = result.to_dict()
     if args.report:
         out["report"] = [str(p) for p in write_report(result, args.report)]

@@ -6,7 +6,7 @@ import logging
 import time
 from pathlib import Path
 
-from ._common import CliError, add_model_arguments, array_from, emit, parse_params
+from ._common import CliError, add_model_arguments, add_solver_arguments, array_from, emit, parse_params, solver_settings
 
 LOG = logging.getLogger("fpvjax")
 
@@ -21,6 +21,7 @@ def register(sub):
                    help="write --out at full scale by Froude's law with this scale (e.g. 60)")
     p.add_argument("--density-ratio", type=float, default=1.0,
                    help="rho_full / rho_model for --full-scale forces (1.025 for sea water)")
+    add_solver_arguments(p)
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=run)
 
@@ -58,7 +59,7 @@ def simulate_summary(cr, array) -> dict:
 def run(args):
     from ..cases import load_case, scale_run
     from ..io import write_run
-    from ..sim import SolverSettings, case_model, run_case
+    from ..sim import case_model, run_case
 
     out = _check_out(args.out, (".nc", ".csv"), "--out")
     if args.plots and Path(args.plots).exists() and not Path(args.plots).is_dir():
@@ -71,13 +72,14 @@ def run(args):
     case = load_case(args.case, args.cases)
     model, db = case_model(array, case, mooring=args.mooring)
     params = parse_params(model, args.param)
-    settings = SolverSettings(progress=not args.json and (args.duration or case.duration) >= 20.0)
+    settings = solver_settings(args, args.mooring, progress=not args.json and (args.duration or case.duration) >= 20.0)
     t0 = time.perf_counter()
     cr = run_case(case, array, duration=args.duration, params=params, model=model, db=db, settings=settings,
                   attrs={"parameters": {k: float(v) for k, v in {**case.parameters(), **params}.items()}})
     wall = time.perf_counter() - t0
     summary = simulate_summary(cr, array)
     summary["wall_s_including_compile"] = wall
+    summary["solver"] = settings.solver_name
     summary["parameters"] = {k: float(v) for k, v in {**case.parameters(), **params}.items()}
     if out is not None:
         run_out = scale_run(cr.run, args.full_scale, density_ratio=args.density_ratio) if args.full_scale else cr.run
@@ -88,7 +90,7 @@ def run(args):
 
         summary["plots"] = [str(p) for p in plot_run(cr.run, args.plots, array=array)]
     text = [f"{case.name} ({case.kind}) on {array.name}: {summary['duration_s']:.4g} s simulated in {wall:.1f} s "
-            f"(including compilation), {summary['num_steps']} steps; steady window {summary['steady_window_s']}"]
+            f"(including compilation), {summary['num_steps']} steps of {settings.solver_name}; steady window {summary['steady_window_s']}"]
     for name, c in summary["channels"].items():
         if name.endswith(("_surge", "_heave", "_pitch")) and not name.startswith("body1"):
             continue

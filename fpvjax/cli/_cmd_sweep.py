@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ._common import CliError, array_from, emit, parse_params, split_assignment
+from ._common import CliError, add_solver_arguments, array_from, emit, parse_params, solver_settings, split_assignment
 
 
 def register(sub):
@@ -30,6 +30,7 @@ def register(sub):
     p.add_argument("--memory-budget", type=float, metavar="BYTES", help="memory per device for one chunk (default 2 GiB)")
     p.add_argument("--rtol", type=float, default=1e-6, help="solver relative tolerance (default 1e-6)")
     p.add_argument("--atol", type=float, default=1e-9, help="solver absolute tolerance (default 1e-9)")
+    add_solver_arguments(p)
     p.add_argument("--rope-lengths", action="store_true", help="add rope length channels (ropeN_length, m)")
     p.add_argument("--keep-series", action="store_true", help="store every run's time series in --out")
     p.add_argument("--out", help="write the sweep Dataset here (.nc)")
@@ -120,7 +121,7 @@ def _write_atomic(ds, path: Path):
 def run(args):
     from ..cases import load_case
     from ..model import model_parameters
-    from ..sim import SolverSettings, case_model
+    from ..sim import case_model
     from ..sweep import CASE_FIELDS, dataset_runs, sweep
 
     use_host_devices(args.host_devices)
@@ -157,7 +158,7 @@ def run(args):
                            + (f"; similar names: {', '.join(close)}" if close else "")
                            + f"; case fields: {', '.join(CASE_FIELDS)}.")
         values[name] = parse_values(spec, unit, f"--param {name}")
-    settings = SolverSettings(rtol=args.rtol, atol=args.atol)
+    settings = solver_settings(args, args.mooring, rtol=args.rtol, atol=args.atol)
     ds = sweep(model, values, mode="zip" if args.zip else "grid", case=case, duration=args.duration, db=db,
                params={**case.parameters(), **fixed}, chunk_size=args.chunk_size, memory_budget_bytes=args.memory_budget,
                keep_series=args.keep_series, progress=not args.json, settings=settings, rope_lengths=args.rope_lengths,

@@ -5,12 +5,14 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
-from ._common import CliError, add_model_arguments, array_from, emit, parse_params, split_assignment
+from ._common import (CliError, add_model_arguments, add_solver_arguments, array_from, emit, parse_params, solver_settings,
+                      split_assignment)
 
 
 def register(sub):
     p = sub.add_parser("synth", help="make a synthetic measured run: simulate a case with true parameters, add tank noise")
     add_model_arguments(p)
+    add_solver_arguments(p)
     p.add_argument("--out", required=True, help="write the run here (.nc or .csv)")
     p.add_argument("--noise-frac", type=float, default=0.05, help="sensor noise std as a fraction of each channel's spread (default 0.05)")
     p.add_argument("--seed", type=int, default=0, help="noise seed (default 0)")
@@ -80,7 +82,8 @@ def run(args):
     run_ = synthesize(case, params=params, model=truth, effects=hidden, noise_frac=args.noise_frac, seed=args.seed,
                       tension_resolution=DEFAULT_TENSION_RESOLUTION if args.tension_resolution is None else args.tension_resolution,
                       time_offset=args.time_offset, motion_rate=args.motion_rate, tension_rate=args.tension_rate,
-                      array=array, duration=args.duration, initial_offset=offsets or None, db=db, mooring=args.mooring)
+                      array=array, duration=args.duration, initial_offset=offsets or None, db=db, mooring=args.mooring,
+                      settings=solver_settings(args, args.mooring))
     write_run(run_, out)
     truth = dict(run_.attrs["truth"])
     summary = {"out": str(out), "case": case.name, "kind": case.kind, "array": array.name,

@@ -67,3 +67,28 @@ def add_model_arguments(p, *, case_required: bool = True):
                    help="set a model leaf, value in its SI unit or with a unit (0.183N/mm); repeatable")
     p.add_argument("--mooring", choices=("quasi-static", "lumped", "auto"), default="quasi-static",
                    help="mooring line model (default quasi-static; auto = as the array definition says)")
+
+
+def add_solver_arguments(p, *, max_steps_flag: str = "--max-steps"):
+    """--solver and the step budget (``max_steps_flag``; discover's own --max-steps counts effects, so it
+    passes ``--solver-max-steps``): one definition for every command that runs simulations."""
+    from ..sim._simulate import SOLVERS
+
+    p.add_argument("--solver", choices=SOLVERS, default=None,
+                   help="time integrator (default: rosw for lumped-mass lines, tsit5 otherwise); rosw is the "
+                        "linearly implicit Rosenbrock-W method for stiff ropes and lines")
+    p.add_argument(max_steps_flag, dest="solver_max_steps", type=int, default=None, metavar="N",
+                   help="solver step budget (default 2000 per simulated second, at least 4096)")
+
+
+def solver_settings(args, mooring: str | None = None, **kwargs):
+    """The :class:`~fpvjax.sim.SolverSettings` of ``--solver`` and the step budget (see :func:`add_solver_arguments`);
+    without ``--solver``, the default for the mooring model (:func:`fpvjax.sim.default_solver`)."""
+    from ..sim import SolverSettings
+    from ..sim._simulate import default_solver
+
+    steps = getattr(args, "solver_max_steps", None)
+    if steps is not None and steps < 1:
+        raise CliError(f"the step budget must be a positive number of steps, got {steps}.")
+    solver = getattr(args, "solver", None) or default_solver(mooring)
+    return SolverSettings(solver=solver, max_steps=steps, **kwargs)

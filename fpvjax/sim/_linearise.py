@@ -40,11 +40,11 @@ import jax
 import jax.numpy as jnp
 from jax.flatten_util import ravel_pytree
 
+from ..model._kinematics import float_points
 from ..model._line import line_dynamics
 from ..model._model import Radiation, State
 from ..model._mooring_lm import LineState, LumpedMassMooring
 from ..model._piece_radiation import PieceRadiation
-from ..model._kinematics import float_points
 from ._rosenbrock import AbstractLinearisation
 
 
@@ -87,7 +87,6 @@ def _radiation_block(radiation, g, n):
     """C_r R B_r (n, n): the radiation memory's implicit contribution to the float block."""
     if isinstance(radiation, Radiation):
         return radiation.c @ _resolvent(radiation, g, radiation.b)
-    npiece, r, nin = radiation.b.shape
     rb = jax.vmap(lambda s, w, x, b: _resolvent(Radiation(s, w, x, b, b.T), g, b))(
         radiation.pair_sigma, radiation.pair_omega, radiation.real_poles, radiation.b)
     blocks = jnp.einsum("pkr,prj->pkj", radiation.c, rb)  # (npiece, 6 s, 6 s)
@@ -136,9 +135,12 @@ def _line_jacobian(e: LumpedMassMooring, model, q, v, s: LineState) -> _LineJaco
     (a_fp, a_fv, a_p, a_w), (f_fp, f_fv, f_p, f_w) = jac
     del f_fp, f_fv  # the force's dependence on the floats is in the float block (jacfwd over q, v)
     kin = jax.jacfwd(lambda q_, v_: float_points(model.body_position, q_, v_, e.body, e.fairlead)[:2], argnums=(0, 1))
-    (dpos_dq, dpos_dv), (dvel_dq, dvel_dv) = kin(q, v)
+    (dpos_dq, _), (dvel_dq, dvel_dv) = kin(q, v)
     rows = jnp.arange(len(e.body))
-    pick = lambda x: x[rows, :, jnp.asarray(e.body), :]  # noqa: E731  (nl, 3, nb, 6) -> (nl, 3, 6)
+
+    def pick(x):  # (nl, 3, nb, 6) -> (nl, 3, 6): each line's own float
+        return x[rows, :, jnp.asarray(e.body), :]
+
     dpos_dq, dvel_dq, dvel_dv = pick(dpos_dq), pick(dvel_dq), pick(dvel_dv)
     klf = a_fp @ dpos_dq + a_fv @ dvel_dq
     dlf = a_fv @ dvel_dv
@@ -184,10 +186,9 @@ class ModelLinearisation(AbstractLinearisation):
         dfdx = _apply_minv(minv, jax.jacfwd(float_force)(x))
         lines = tuple(_line_jacobian(e, model, state.q, state.v, s) if isinstance(e, LumpedMassMooring) else None
                       for e, s in zip(model.forces, state.elements or ()))
-        return ModelJacobian(kff=dfdx[:, : 6 * nb], dff=dfdx[:, 6 * nb:], lines=lines), args
+        return ModelJacobian(kff=dfdx[:, : 6 * nb], dff=dfdx[:, 6 * nb:], lines=lines)
 
-    def factor(self, jac_args, g):
-        jac, args = jac_args
+    def factor(self, jac, g, args):
         model, _, minv, _ = args
         n = model.n_dofs
         s_ff = jnp.eye(n) - g * jac.dff - g * g * jac.kff
@@ -206,10 +207,10 @@ class ModelLinearisation(AbstractLinearisation):
             cols = jnp.asarray([[6 * b + k for k in range(6)] for b in lj.body]).reshape(-1)
             s_ff = s_ff.at[:, cols].add(-jnp.concatenate(list(s_fl @ x), axis=1))
             per_line.append((lu, x, s_fl))
-        return g, jnp.linalg.inv(s_ff), tuple(per_line), jac, args
+        return g, jnp.linalg.inv(s_ff), tuple(per_line), jac
 
-    def solve(self, factored, r):
-        g, lu_ff, per_line, jac, args = factored
+    def solve(self, factored, r, args):
+        g, lu_ff, per_line, jac = factored
         model, _, minv, unravel = args
         nb = model.n_bodies
         rs = unravel(r)
@@ -249,7 +250,7 @@ class ModelLinearisation(AbstractLinearisation):
         return ravel_pytree(out)[0]
 
     def is_finite(self, factored):
-        g, lu_ff, per_line, _, _ = factored
+        _, lu_ff, per_line, _ = factored
         return jnp.all(jnp.isfinite(lu_ff)) & jnp.all(jnp.asarray(
             [jnp.all(jnp.isfinite(p[0])) for p in per_line if p is not None] or [True]))
 

@@ -85,8 +85,9 @@ def stability_function(z, embedded: bool = False):
 class AbstractLinearisation(eqx.Module):
     """How the solver builds and solves :math:`(I - g J)\\,u = r` for an approximation :math:`J` of the Jacobian.
 
-    ``linearise`` runs once per step at its start; ``factor`` once per step (it depends on
-    :math:`g = h\\gamma`); ``solve`` once per stage.  The state is a flat vector.
+    ``linearise`` runs at the start of a step (every step, or every ``jacobian_every`` steps: its result,
+    a pytree of arrays, is kept in the solver state); ``factor`` once per step (it depends on
+    :math:`g = h\\gamma`); ``solve`` once per stage.  The state is a flat vector; ``args`` are the solve's.
     """
 
     @abc.abstractmethod
@@ -94,11 +95,11 @@ class AbstractLinearisation(eqx.Module):
         """The Jacobian data at (t, y); ``fun(y)`` is the vector field at time t."""
 
     @abc.abstractmethod
-    def factor(self, jac, g):
+    def factor(self, jac, g, args):
         """The factorised iteration matrix I - g J."""
 
     @abc.abstractmethod
-    def solve(self, factored, r):
+    def solve(self, factored, r, args):
         """u with (I - g J) u = r."""
 
     def is_finite(self, factored):
@@ -114,10 +115,10 @@ class DenseLinearisation(AbstractLinearisation):
     def linearise(self, fun, t, y, args):
         return jax.jacfwd(fun)(y)
 
-    def factor(self, jac, g):
+    def factor(self, jac, g, args):
         return jax.scipy.linalg.lu_factor(jnp.eye(jac.shape[0], dtype=jac.dtype) - g * jac)
 
-    def solve(self, factored, r):
+    def solve(self, factored, r, args):
         return jax.scipy.linalg.lu_solve(factored, r)
 
 
@@ -134,6 +135,7 @@ class RosenbrockW(diffrax.AbstractAdaptiveSolver):
     """
 
     linearisation: AbstractLinearisation = DenseLinearisation()
+    jacobian_every: int = eqx.field(static=True, default=1)
 
     term_structure: ClassVar = diffrax.AbstractTerm
     interpolation_cls: ClassVar = diffrax.ThirdOrderHermitePolynomialInterpolation
@@ -146,18 +148,26 @@ class RosenbrockW(diffrax.AbstractAdaptiveSolver):
         return 3
 
     def init(self, terms, t0, t1, y0, args):
-        return terms.vf(t0, y0, args)
+        jac = self.linearisation.linearise(lambda y: terms.vf(t0, y, args), t0, y0, args)
+        return terms.vf(t0, y0, args), jac, jnp.asarray(0, dtype=jnp.int32)
 
     def func(self, terms, t0, y0, args):
         return terms.vf(t0, y0, args)
 
     def step(self, terms, t0, t1, y0, args, solver_state, made_jump):
         a, c, m, m_hat, alpha, gamma = TABLEAU
-        f0 = jax.lax.cond(made_jump, lambda: terms.vf(t0, y0, args), lambda: solver_state)
+        f0, jac, age = solver_state
+        f0 = jax.lax.cond(made_jump, lambda: terms.vf(t0, y0, args), lambda: f0)
         h = t1 - t0
         g = gamma * h
-        jac = self.linearisation.linearise(lambda y: terms.vf(t0, y, args), t0, y0, args)
-        factored = self.linearisation.factor(jac, g)
+        if self.jacobian_every == 1:
+            jac = self.linearisation.linearise(lambda y: terms.vf(t0, y, args), t0, y0, args)
+        else:
+            # W-method: any J keeps the order; a J from a few steps back saves the linearisation
+            jac = jax.lax.cond(age % self.jacobian_every == 0,
+                               lambda: self.linearisation.linearise(lambda y: terms.vf(t0, y, args), t0, y0, args),
+                               lambda: jac)
+        factored = self.linearisation.factor(jac, g, args)
         u = []
         for i in range(4):
             if i == 0:
@@ -166,11 +176,11 @@ class RosenbrockW(diffrax.AbstractAdaptiveSolver):
                 yi = y0 + sum(a[i, j] * u[j] for j in range(i) if a[i, j] != 0.0)
                 fi = terms.vf(t0 + alpha[i] * h, yi, args)
             rhs = fi + sum((c[i, j] / h) * u[j] for j in range(i))
-            u.append(self.linearisation.solve(factored, g * rhs))
+            u.append(self.linearisation.solve(factored, g * rhs, args))
         y1 = y0 + sum(m[j] * u[j] for j in range(4))
         y_hat = y0 + sum(m_hat[j] * u[j] for j in range(4))
         f1 = terms.vf(t1, y1, args)
-        dense = dict(y0=y0, y1=y1, k0=h * f0, k1=h * f1)
+        dense = {"y0": y0, "y1": y1, "k0": h * f0, "k1": h * f1}
         ok = self.linearisation.is_finite(factored)
         result = diffrax.RESULTS.where(ok, diffrax.RESULTS.successful, diffrax.RESULTS.singular)
-        return y1, y1 - y_hat, dense, f1, result
+        return y1, y1 - y_hat, dense, (f1, jac, age + 1), result

@@ -43,6 +43,13 @@ SOLVERS = ("tsit5", "dopri5", "dopri8", "bosh3", "kvaerno5", "rosw")
 ADJOINTS = ("recursive", "forward", "direct")
 
 
+def default_solver(mooring: str | None) -> str:
+    """The solver for a mooring model (``"lumped"``, ``"quasi-static"``, ``"auto"`` or None): ``"rosw"`` for
+    lumped-mass lines, whose undamped axial modes (~8000 rad/s) bound every explicit method's step
+    (``benchmarks/implicit.py``), ``"tsit5"`` otherwise."""
+    return "rosw" if mooring == "lumped" else "tsit5"
+
+
 def _named_solver(name: str):
     if name == "rosw":
         return RosenbrockW(ModelLinearisation())

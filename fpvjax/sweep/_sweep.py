@@ -235,7 +235,7 @@ def sweep(model_or_case, values: dict, *, mode: str = "grid", case=None, duratio
         "member_bytes_estimate": int(member_bytes_estimate(model, one_load, t_motion, t_tension, config)),
         "wall_s": wall,
         "rope_kinds": {n: k for e in model.forces if hasattr(e, "rope_kind") for n, k in zip(e.rope_names, e.rope_kind)},
-        "solver": {"solver": settings.solver, "rtol": settings.rtol, "atol": settings.atol, "max_steps": config.max_steps,
+        "solver": {"solver": settings.solver_name, "rtol": settings.rtol, "atol": settings.atol, "max_steps": config.max_steps,
                    "steps": steps},
         "fixed_parameters": {**(case.parameters() if (case is not None and isinstance(model_or_case, (str, LoadCase))) else {}),
                              **{k: float(v) for k, v in (params or {}).items()}},
