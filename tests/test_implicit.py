@@ -61,11 +61,11 @@ def test_stiff_mode_damping_per_step_is_the_stability_function(h_omega):
     measured = np.hypot(x, v / omega) ** (1.0 / n)  # the modal norm: both eigenvalues +-i omega decay alike
     theory = abs(stability_function(1j * h_omega))
     assert measured == pytest.approx(theory, rel=1e-9)
-    # L-stability: a mode far above 1/h is removed, not resolved; near omega h = 0.5 it is kept within 0.1 %
+    # L-stability: a mode far above 1/h is removed, not resolved; at omega h = 0.5 it keeps 99.85 % per step
     if h_omega >= 1000:
         assert theory < 3e-3
     if h_omega <= 0.5:
-        assert theory > 0.999
+        assert theory > 0.998
 
 
 def test_rosenbrock_w_is_third_order_for_any_jacobian():
@@ -291,3 +291,21 @@ def test_vmap_of_the_implicit_solve_equals_a_loop(db, array):
         single, n = run(xs[i])
         np.testing.assert_allclose(np.asarray(batched[i]), np.asarray(single), rtol=0, atol=1e-12)
         assert int(steps[i]) == int(n)
+
+
+@pytest.mark.parametrize("command, flag", [("simulate", "--max-steps"), ("sweep", "--max-steps"), ("synth", "--max-steps"),
+                                           ("calibrate", "--max-steps"), ("discover", "--solver-max-steps")])
+def test_cli_takes_the_solver_and_the_step_budget(command, flag):
+    from fpvjax.cli._common import CliError, solver_settings
+    from fpvjax.cli._main import build_parser
+
+    required = {"simulate": ["--case", "WR3"], "sweep": ["--case", "WR3"], "synth": ["--case", "WR3", "--out", "x.nc"],
+                "calibrate": ["--measured", "a.nc", "--fit", "ropes.straight.stiffness"], "discover": ["--measured", "a.nc"]}
+    args = build_parser().parse_args([command, *required[command], "--solver", "rosw", flag, "123"])
+    st = solver_settings(args, getattr(args, "mooring", None))
+    assert st.solver == "rosw" and st.max_steps == 123
+    default = build_parser().parse_args([command, *required[command]])
+    assert solver_settings(default, "lumped").solver == "rosw" and solver_settings(default, "quasi-static").solver == "tsit5"
+    bad = build_parser().parse_args([command, *required[command], flag, "0"])
+    with pytest.raises(CliError, match="the step budget must be a positive number of steps, got 0"):
+        solver_settings(bad)

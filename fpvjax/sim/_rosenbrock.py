@@ -148,7 +148,12 @@ class RosenbrockW(diffrax.AbstractAdaptiveSolver):
         return 3
 
     def init(self, terms, t0, t1, y0, args):
-        jac = self.linearisation.linearise(lambda y: terms.vf(t0, y, args), t0, y0, args)
+        if self.jacobian_every == 1:
+            # nothing to keep: a Jacobian in the solver state would be copied into every checkpoint
+            return terms.vf(t0, y0, args), None, jnp.asarray(0, dtype=jnp.int32)
+        # the first step linearises (age 0); a placeholder of the right structure keeps the graph small
+        shape = jax.eval_shape(lambda: self.linearisation.linearise(lambda y: terms.vf(t0, y, args), t0, y0, args))
+        jac = jax.tree_util.tree_map(lambda s: jnp.zeros(s.shape, s.dtype), shape)
         return terms.vf(t0, y0, args), jac, jnp.asarray(0, dtype=jnp.int32)
 
     def func(self, terms, t0, y0, args):
@@ -168,19 +173,21 @@ class RosenbrockW(diffrax.AbstractAdaptiveSolver):
                                lambda: self.linearisation.linearise(lambda y: terms.vf(t0, y, args), t0, y0, args),
                                lambda: jac)
         factored = self.linearisation.factor(jac, g, args)
-        u = []
-        for i in range(4):
-            if i == 0:
-                fi = f0
-            else:
-                yi = y0 + sum(a[i, j] * u[j] for j in range(i) if a[i, j] != 0.0)
-                fi = terms.vf(t0 + alpha[i] * h, yi, args)
-            rhs = fi + sum((c[i, j] / h) * u[j] for j in range(i))
-            u.append(self.linearisation.solve(factored, g * rhs, args))
-        y1 = y0 + sum(m[j] * u[j] for j in range(4))
-        y_hat = y0 + sum(m_hat[j] * u[j] for j in range(4))
+        u0 = self.linearisation.solve(factored, g * f0, args)
+        stages = jnp.zeros((4,) + y0.shape, y0.dtype).at[0].set(u0)
+
+        def stage(i, stages):
+            # stages 2-4 in one loop body: the vector field and the structured solve are compiled once, not thrice
+            yi = y0 + jnp.tensordot(jnp.asarray(a)[i], stages, axes=1)
+            fi = terms.vf(t0 + jnp.asarray(alpha)[i] * h, yi, args)
+            rhs = fi + jnp.tensordot(jnp.asarray(c)[i], stages, axes=1) / h
+            return stages.at[i].set(self.linearisation.solve(factored, g * rhs, args))
+
+        stages = jax.lax.fori_loop(1, 4, stage, stages)
+        y1 = y0 + jnp.tensordot(jnp.asarray(m), stages, axes=1)
+        y_hat = y0 + jnp.tensordot(jnp.asarray(m_hat), stages, axes=1)
         f1 = terms.vf(t1, y1, args)
         dense = {"y0": y0, "y1": y1, "k0": h * f0, "k1": h * f1}
         ok = self.linearisation.is_finite(factored)
         result = diffrax.RESULTS.where(ok, diffrax.RESULTS.successful, diffrax.RESULTS.singular)
-        return y1, y1 - y_hat, dense, (f1, jac, age + 1), result
+        return y1, y1 - y_hat, dense, (f1, None if self.jacobian_every == 1 else jac, age + 1), result

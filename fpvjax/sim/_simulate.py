@@ -257,10 +257,11 @@ def solve_ensemble(model: Model, member, values, loads, y0s: State, t_save: tupl
         (states at each of ``t_save``, each (B, nt, ...) without radiation states, result code (one for the
         ensemble), number of steps).
     """
-    if settings.solver == "kvaerno5":
-        raise ValueError("an ensemble with shared steps cannot use the implicit solver 'kvaerno5': its Newton "
-                         "iterations would factor one dense Jacobian of all members' states together. Suggested "
-                         "solution: steps='independent' (each member its own implicit solve), or an explicit solver.")
+    solver = settings.make_solver()
+    if isinstance(solver, (diffrax.AbstractImplicitSolver, RosenbrockW)):
+        raise ValueError(f"an ensemble with shared steps cannot use the implicit solver {settings.solver_name!r}: its "
+                         "linear solves would couple all members' states in one system. Suggested solution: "
+                         "steps='independent' (each member its own implicit solve, vmap-ed), or an explicit solver.")
     minvs = jax.vmap(lambda v: member(model, v).inverse_mass_matrix())(values)
     y_one = jax.tree_util.tree_map(lambda x: x[0], y0s)
     flat0 = jax.vmap(lambda y: ravel_pytree(y)[0])(y0s)
