@@ -176,7 +176,7 @@ def test_failure_explanations_keep_the_real_code():
     other = _explain(diffrax.RESULTS.max_steps_rejected, st, 100)
     assert "max_steps_rejected" in other and "singular" not in other
     steps = _explain(diffrax.RESULTS.max_steps_reached, st, 100, " near t = 3 s")
-    assert "max_steps = 100" in steps and "near t = 3 s" in steps and "solver='rosw'" in steps
+    assert "max_steps = 100" in steps and "near t = 3 s" in steps and "solver='bosh3'" in steps
     assert "kvaerno5" not in steps  # 0.04x real time on the moored model: not a usable suggestion
 
 
@@ -305,7 +305,7 @@ def test_cli_takes_the_solver_and_the_step_budget(command, flag):
     st = solver_settings(args, getattr(args, "mooring", None))
     assert st.solver == "rosw" and st.max_steps == 123
     default = build_parser().parse_args([command, *required[command]])
-    assert solver_settings(default, "lumped").solver == "rosw" and solver_settings(default, "quasi-static").solver == "tsit5"
+    assert solver_settings(default, "lumped").solver == "tsit5" and solver_settings(default, "quasi-static").solver == "tsit5"
     bad = build_parser().parse_args([command, *required[command], flag, "0"])
     with pytest.raises(CliError, match="the step budget must be a positive number of steps, got 0"):
         solver_settings(bad)

@@ -75,8 +75,8 @@ def add_solver_arguments(p, *, max_steps_flag: str = "--max-steps"):
     from ..sim._simulate import SOLVERS
 
     p.add_argument("--solver", choices=SOLVERS, default=None,
-                   help="time integrator (default: rosw for lumped-mass lines, tsit5 otherwise); rosw is the "
-                        "linearly implicit Rosenbrock-W method for stiff ropes and lines")
+                   help="time integrator (default tsit5); rosw is the linearly implicit Rosenbrock-W method for "
+                        "stiff ropes and lines")
     p.add_argument(max_steps_flag, dest="solver_max_steps", type=int, default=None, metavar="N",
                    help="solver step budget (default 2000 per simulated second, at least 4096)")
 

@@ -44,10 +44,13 @@ ADJOINTS = ("recursive", "forward", "direct")
 
 
 def default_solver(mooring: str | None) -> str:
-    """The solver for a mooring model (``"lumped"``, ``"quasi-static"``, ``"auto"`` or None): ``"rosw"`` for
-    lumped-mass lines, whose undamped axial modes (~8000 rad/s) bound every explicit method's step
-    (``benchmarks/implicit.py``), ``"tsit5"`` otherwise."""
-    return "rosw" if mooring == "lumped" else "tsit5"
+    """The solver for a mooring model (``"lumped"``, ``"quasi-static"``, ``"auto"`` or None): ``"tsit5"`` for all.
+
+    ``"rosw"`` takes steps that the stiff modes do not limit, but its steps inside diffrax's loop still cost far
+    more than the sum of their parts on the moored 3x2 (``benchmarks/implicit.py``), so it is not faster yet and
+    is not the default for any mooring model."""
+    del mooring
+    return "tsit5"
 
 
 def _named_solver(name: str):
@@ -296,8 +299,10 @@ class Simulation:
     body_names: tuple
 
 
-#: What ``_explain`` suggests for a stiff model: only options that run at a usable speed (``benchmarks/implicit.py``).
-STIFF_ADVICE = "solver='rosw' (linearly implicit: stiff ropes and lumped-mass lines do not limit its step)"
+#: What ``_explain`` suggests for a stiff model: only options that run at a usable speed (``benchmarks/mooring_line.py``:
+#: Bosh3 on a constant step just inside its stability bound is the fastest measured for lumped-mass lines).
+STIFF_ADVICE = ("quasi-static lines (--mooring quasi-static), or for lumped-mass lines solver='bosh3' with a constant "
+                "step of 1.5 / omega_max (omega_max ~ 8000 rad/s at the reference EA: step=1.9e-4)")
 
 
 def _result_name(result) -> str:
@@ -314,7 +319,7 @@ def _explain(result, settings: SolverSettings, max_steps: int, where: str = "") 
     """Why the solve failed and what to change.  ``where``: e.g. ``" near t = 3.1 s (rope3_tension ...)"``."""
     name = settings.solver_name
     if result == diffrax.RESULTS.max_steps_reached:
-        alternative = STIFF_ADVICE if name != "rosw" else "a looser rtol (the implicit steps are bound by accuracy)"
+        alternative = STIFF_ADVICE
         return (f"the solver ({name}) reached max_steps = {max_steps} before the end{where}. Suggested solution: raise "
                 f"max_steps (--max-steps on the command line), loosen rtol/atol (now {settings.rtol:g}/{settings.atol:g}), "
                 f"or use {alternative} if the model is stiff (stiff ropes or lumped-mass lines).")
