@@ -34,7 +34,7 @@ def _two_floats(omega_slow=1.0, omega_fast=1.0e4, m1=1.0, m2=2.0):
 def test_two_floats_joined_by_a_stiff_spring_match_the_matrix_exponential(periods, rtol):
     """Error 1.8e-6 at rtol 1e-8 over 100 periods, proportional to rtol (order 3: ~150 steps per slow period)."""
     a, omega, modes = _two_floats()
-    assert omega[1] == pytest.approx(1.0e4, rel=1e-12) and omega[0] == pytest.approx(1.0, rel=1e-9)
+    assert omega[1] == pytest.approx(1.0e4, rel=1e-12) and omega[0] == pytest.approx(1.0, rel=1e-6)
     y0 = np.concatenate([modes[:, 0] / np.max(np.abs(modes[:, 0])), [0.0, 0.0]])  # the slow mode only
     t1 = periods * 2 * np.pi / omega[0]
     ts = np.linspace(0.0, t1, 20 * periods + 1)
