@@ -309,3 +309,16 @@ def test_cli_takes_the_solver_and_the_step_budget(command, flag):
     bad = build_parser().parse_args([command, *required[command], flag, "0"])
     with pytest.raises(CliError, match="the step budget must be a positive number of steps, got 0"):
         solver_settings(bad)
+
+
+def test_check_result_reports_the_real_failure_code():
+    from fpvjax.sim import SimulationError, check_result
+
+    for item, words in ((diffrax.RESULTS.dt_min_reached, "step size collapsed"),
+                        (diffrax.RESULTS.max_steps_rejected, "max_steps_rejected"),
+                        (diffrax.RESULTS.singular, "singular")):
+        with pytest.raises(SimulationError, match=words):
+            check_result(item)
+    with pytest.raises(SimulationError) as info:
+        check_result(diffrax.RESULTS.dt_min_reached)
+    assert "singular" not in str(info.value)

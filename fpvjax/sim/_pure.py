@@ -17,7 +17,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ..array import DOF_NAMES
-from ._simulate import SimulationError, SolverSettings, _explain, solve, solve_ensemble
+from ._simulate import RESULT_NAMES, SimulationError, SolverSettings, _explain, solve, solve_ensemble
 from ._statics import static_state
 
 
@@ -115,6 +115,15 @@ def _code(item) -> np.ndarray:
     return np.atleast_1d(np.asarray(item._value if hasattr(item, "_value") else item))
 
 
+def _result_item(code: int):
+    """The diffrax result item of an integer code (the real one: not every failure is ``singular``)."""
+    for name in RESULT_NAMES:
+        item = getattr(diffrax.RESULTS, name, None)
+        if item is not None and int(_code(item)[0]) == code:
+            return item
+    return diffrax.RESULTS.internal_error
+
+
 def check_result(result, settings: SolverSettings | None = None, max_steps: int | None = None, values=None) -> None:
     """Raise :class:`SimulationError` (with advice) for failed or non-finite members of a (batched) solve."""
     settings = settings or SolverSettings()
@@ -122,8 +131,7 @@ def check_result(result, settings: SolverSettings | None = None, max_steps: int 
     bad = np.flatnonzero(codes != _code(diffrax.RESULTS.successful)[0])
     if bad.size:
         first = int(codes[bad[0]])
-        item = (diffrax.RESULTS.max_steps_reached if first == _code(diffrax.RESULTS.max_steps_reached)[0]
-                else diffrax.RESULTS.singular)
+        item = _result_item(first)
         raise SimulationError(f"{bad.size} of {codes.size} simulations failed (first: member {int(bad[0])}): "
                               + _explain(item, settings, max_steps or 0))
     for name, x in (values or {}).items():

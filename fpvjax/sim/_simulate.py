@@ -305,10 +305,14 @@ STIFF_ADVICE = ("quasi-static lines (--mooring quasi-static), or for lumped-mass
                 "step of 1.5 / omega_max (omega_max ~ 8000 rad/s at the reference EA: step=1.9e-4)")
 
 
+#: diffrax's failure codes by name (its enumeration does not list its items).
+RESULT_NAMES = ("max_steps_reached", "dt_min_reached", "singular", "breakdown", "nonlinear_divergence",
+                "nonlinear_max_steps_reached", "max_steps_rejected", "internal_error", "event_occurred")
+
+
 def _result_name(result) -> str:
     """The diffrax result's name and message, e.g. ``singular (...)``."""
-    for name in ("max_steps_reached", "dt_min_reached", "singular", "breakdown", "nonlinear_divergence",
-                 "nonlinear_max_steps_reached", "max_steps_rejected", "internal_error", "event_occurred"):
+    for name in RESULT_NAMES:
         item = getattr(diffrax.RESULTS, name, None)
         if item is not None and bool(result == item):
             return f"{name}: {diffrax.RESULTS[item]}" if diffrax.RESULTS[item] else name
