@@ -218,7 +218,9 @@ def _rms_errors(model, ref, run, q0):
     return float(motion.max()), max(tension.values())
 
 
-@pytest.mark.parametrize("kind, duration", [("quasi-static", 3.0), pytest.param("lumped", 3.0, marks=pytest.mark.slow)])
+# The tests below compile ROS34PW2 on the whole moored model: minutes on the shared 2-core machine, so slow.
+@pytest.mark.slow
+@pytest.mark.parametrize("kind, duration", [("quasi-static", 3.0), ("lumped", 3.0)])
 def test_moored_wr3_matches_the_explicit_reference(db, array, kind, duration):
     from fpvjax.sim import solve
 
@@ -232,6 +234,7 @@ def test_moored_wr3_matches_the_explicit_reference(db, array, kind, duration):
     assert motion < 5e-3 and tension < 1e-2, (motion, tension, int(steps))
 
 
+@pytest.mark.slow
 def test_gradients_through_the_implicit_solver_match_central_differences(db, array):
     """Reverse mode (checkpointed) and forward mode through ROS34PW2 on constant steps (the discrete map is then
     smooth in the parameters): d loss / d (damping scale, rope stiffness, line EA) against central differences."""
@@ -272,6 +275,7 @@ def eqx_tree_scale(model, x):
                          eqx.tree_at(lambda e: e.ea, moor, moor.ea * x[2]))
 
 
+@pytest.mark.slow
 def test_vmap_of_the_implicit_solve_equals_a_loop(db, array):
     from fpvjax.sim import solve
 
