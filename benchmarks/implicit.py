@@ -41,20 +41,20 @@ jax.config.update("jax_enable_x64", True)
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(Path(__file__).parent))
 
-import diffrax  # noqa: E402
-from jax.flatten_util import ravel_pytree  # noqa: E402
+import diffrax
+from _machine import loadavg, machine_info
+from jax.flatten_util import ravel_pytree
+from mooring_line import omega_max
+from time_domain import paired_ratio
 
-from _machine import loadavg, machine_info  # noqa: E402
-from mooring_line import omega_max  # noqa: E402
-from time_domain import paired_ratio  # noqa: E402
-from fpvjax.analysis import detect_snatch  # noqa: E402
-from fpvjax.array import default_array  # noqa: E402
-from fpvjax.cases import load_case  # noqa: E402
-from fpvjax.hydro import load_database  # noqa: E402
-from fpvjax.model import assemble, mooring_from_array, ropes_from_array, set_parameters  # noqa: E402
-from fpvjax.sim import SolverSettings, solve, static_equilibrium  # noqa: E402
-from fpvjax.sim._simulate import _vector_field, element_outputs  # noqa: E402
-from fpvjax.waves import wave_load  # noqa: E402
+from fpvjax.analysis import detect_snatch
+from fpvjax.array import default_array
+from fpvjax.cases import load_case
+from fpvjax.hydro import load_database
+from fpvjax.model import assemble, mooring_from_array, ropes_from_array, set_parameters
+from fpvjax.sim import SolverSettings, solve, static_equilibrium
+from fpvjax.sim._simulate import _vector_field, element_outputs
+from fpvjax.waves import wave_load
 
 TARGETS = {"quasi_static_realtime_min": 200.0, "lumped_realtime_min": 20.0, "peer_speedup_min": 20.0}
 MOTION_TOL, TENSION_TOL = 5e-3, 1e-2
@@ -103,7 +103,7 @@ def scipy_peer(model, load, q0, duration, method, rtol, atol):
     flat, unravel = ravel_pytree(y0)
     args = (model, load, model.inverse_mass_matrix(), unravel)
     f = jax.jit(lambda t, y: _vector_field(t, y, args))
-    rhs = lambda t, y: np.asarray(f(t, jnp.asarray(y)))  # noqa: E731
+    rhs = lambda t, y: np.asarray(f(t, jnp.asarray(y)))
     rhs(0.0, np.asarray(flat))
     kw = {}
     if method in ("Radau", "BDF"):
@@ -189,7 +189,7 @@ def snatch_section(array, db, duration, log):
     for name, st in (("reference", SolverSettings(rtol=1e-9, atol=1e-12)),
                      ("tsit5", SolverSettings()), ("rosw_1e-4", SolverSettings(solver="rosw", rtol=1e-4, atol=1e-7)),
                      ("rosw_1e-5", SolverSettings(solver="rosw", rtol=1e-5, atol=1e-8))):
-        (_, tension), result, steps = runner(model, load, q0, duration, st)()
+        (_, tension), _, steps = runner(model, load, q0, duration, st)()
         o = element_outputs(model, ts, tension)
         ropes = sorted(k for k in o if k.startswith("rope"))
         tens = np.stack([o[k] for k in ropes], axis=1)

@@ -194,7 +194,12 @@ def test_non_finite_time_comes_from_every_saved_state():
 
 def _moored(db, array, kind, case="WR3"):
     from fpvjax.cases import load_case
-    from fpvjax.model import assemble, mooring_from_array, ropes_from_array, set_parameters
+    from fpvjax.model import (
+        assemble,
+        mooring_from_array,
+        ropes_from_array,
+        set_parameters,
+    )
     from fpvjax.sim import static_equilibrium
     from fpvjax.waves import wave_load
 
@@ -248,7 +253,7 @@ def test_gradients_through_the_implicit_solver_match_central_differences(db, arr
     def loss(x, adjoint="recursive"):
         m = eqx_tree_scale(model, x)
         st = SolverSettings(solver="rosw", step=step, adjoint=adjoint)
-        (motion, tension), _, _ = solve(m, load, y0, t_save, duration, st, 1000)
+        (motion, _), _, _ = solve(m, load, y0, t_save, duration, st, 1000)
         return jnp.sum((motion.q[:, :, 0] - q0[None, :, 0]) ** 2) + 1e-6 * jnp.sum(motion.v[:, :, 5] ** 2)
 
     x0 = jnp.ones(3)
