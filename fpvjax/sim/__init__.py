@@ -22,3 +22,6 @@ from ._statics import static_solve as static_solve, static_state as static_state
 from ._modal import Mode as Mode, modal_analysis as modal_analysis, stiffness_matrix as stiffness_matrix
 from ._decay import free_decay as free_decay
 from ._line import LineSimulation as LineSimulation, SinusoidalMotion as SinusoidalMotion, line_solve as line_solve, simulate_line as simulate_line
+from ._rosenbrock import (AbstractLinearisation as AbstractLinearisation, DenseLinearisation as DenseLinearisation,
+                          RosenbrockW as RosenbrockW)
+from ._linearise import ModelLinearisation as ModelLinearisation
