@@ -79,8 +79,8 @@ def offset_array(offset, n_bodies: int) -> np.ndarray:
 
 
 @eqx.filter_jit
-def _truth_channels(model, load, t_motion, t_tension, duration, q0):
-    return simulated_channels(model, load, t_motion, t_tension, duration=duration, q0=q0)
+def _truth_channels(model, load, t_motion, t_tension, duration, q0, settings=None):
+    return simulated_channels(model, load, t_motion, t_tension, duration=duration, q0=q0, settings=settings)
 
 
 def _sample_times(duration: float, rate: float) -> np.ndarray:
@@ -119,6 +119,7 @@ def synthesize(
     effects: tuple = (),
     db=None,
     mooring: str = DEFAULT_MOORING,
+    settings=None,
 ) -> Run:
     """A synthetic tank run of ``case``: the truth simulated, sampled and degraded (see the module doc).
 
@@ -140,6 +141,7 @@ def synthesize(
             discrepancy workflow); their names are recorded in the truth.
         db: hydro database (default loaded for ``array``).
         mooring: mooring model of the assembled truth (``quasi-static``, ``lumped``, ``auto``).
+        settings: solver settings of the truth simulation (:class:`fpvjax.sim.SolverSettings`; default Tsit5).
     Returns:
         a :class:`fpvjax.io.Run` in the measured-run format with attributes ``source`` and ``truth``.
     Raises:
@@ -158,7 +160,7 @@ def synthesize(
     model, db = _truth_model(case, array, params, values, model=model, effects=effects, db=db, mooring=mooring)
     q0 = offset_array(initial_offset, model.n_bodies)
     channels, channel_attrs = _sampled_truth(model, case, db, q0, duration=duration, offset=offset,
-                                             motion_rate=motion_rate, tension_rate=tension_rate)
+                                             motion_rate=motion_rate, tension_rate=tension_rate, settings=settings)
     degraded = _degrade(channels, rng, noise_frac=noise_frac, tension_resolution=tension_resolution)
     truth = {
         "parameters": {n: float(p.get(model)) for n, p in model_parameters(model).items()},
@@ -213,7 +215,7 @@ def _truth_model(case: LoadCase, array, params, values: dict, *, model, effects,
 
 
 def _sampled_truth(model, case: LoadCase, db, q0, *, duration: float, offset: float, motion_rate: float,
-                   tension_rate: float) -> tuple[dict, dict]:
+                   tension_rate: float, settings=None) -> tuple[dict, dict]:
     """Stage 4: the truth simulated and sampled on the record's clocks: (channels, channel attributes).
 
     Record sample t_k holds the response at t_k - offset; before the start the floats rest (or are
@@ -223,9 +225,11 @@ def _sampled_truth(model, case: LoadCase, db, q0, *, duration: float, offset: fl
     sim_m, sim_t = np.maximum(t_motion - offset, 0.0), np.maximum(t_tension - offset, 0.0)
     sim_duration = duration + _margin(offset)
     load = wave_load(case.wave(), db, duration=sim_duration + 1.0) if case.is_wave else None
-    out, result = _truth_channels(model, load, jnp.asarray(sim_m), jnp.asarray(sim_t), sim_duration, jnp.asarray(q0))
+    out, result = _truth_channels(model, load, jnp.asarray(sim_m), jnp.asarray(sim_t), sim_duration, jnp.asarray(q0),
+                                  settings)
     out = {k: np.asarray(v) for k, v in out.items()}
-    check_result(result, max_steps=default_max_steps(sim_duration), values=out)
+    check_result(result, settings, (settings.max_steps if settings else None) or default_max_steps(sim_duration),
+                 values=out)
     channels, channel_attrs = {}, {}
     for name, x in out.items():
         if name.startswith("body"):

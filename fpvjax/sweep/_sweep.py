@@ -276,7 +276,7 @@ def _sweep_attrs(job, case, results, one_load, *, chunk, budget, measured, wall,
         "member_bytes_estimate": int(member_bytes_estimate(model, one_load, job.t_motion, job.t_tension, config)),
         "wall_s": wall,
         "rope_kinds": {n: k for e in model.forces if hasattr(e, "rope_kind") for n, k in zip(e.rope_names, e.rope_kind)},
-        "solver": {"solver": settings.solver, "rtol": settings.rtol, "atol": settings.atol, "max_steps": config.max_steps,
+        "solver": {"solver": settings.solver_name, "rtol": settings.rtol, "atol": settings.atol, "max_steps": config.max_steps,
                    "steps": steps},
         "fixed_parameters": fixed,
     }
