@@ -85,8 +85,9 @@ def test_noise_free_run_recovers_four_parameters_within_1_percent(clean_run):
     assert result.converged and result.loss_history[0] == result.loss_initial
 
 
-# L-BFGS takes about 40 s (slow); Adam keeps the optax path, on the same reverse-mode gradients, in the default suite.
-@pytest.mark.parametrize("method", [pytest.param("lbfgs", marks=pytest.mark.slow), "adam"])
+# Adam's 150 iterations were the slowest default test (--durations under xdist); L-BFGS keeps the optax path,
+# on the same reverse-mode gradients, in the default suite.
+@pytest.mark.parametrize("method", ["lbfgs", pytest.param("adam", marks=pytest.mark.slow)])
 def test_gradient_optimisers_recover_the_surge_damping(clean_run, method):
     """optax's L-BFGS and Adam on reverse-mode gradients: one parameter (the others at their truth) from 2x off."""
     name = "damping.quadratic.surge"
