@@ -103,7 +103,8 @@ def scipy_peer(model, load, q0, duration, method, rtol, atol):
     flat, unravel = ravel_pytree(y0)
     args = (model, load, model.inverse_mass_matrix(), unravel)
     f = jax.jit(lambda t, y: _vector_field(t, y, args))
-    rhs = lambda t, y: np.asarray(f(t, jnp.asarray(y)))
+    def rhs(t, y):
+        return np.asarray(f(t, jnp.asarray(y)))
     rhs(0.0, np.asarray(flat))
     kw = {}
     if method in ("Radau", "BDF"):

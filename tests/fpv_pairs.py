@@ -16,7 +16,8 @@ from fpvjax.model import RadiationFit, assemble, connectors_from_array
 def pair_db(db):
     """The 12-DOF database of floats body1 and body4 of the 3x2 (renamed body1, body2, centred at y = 0)."""
     idx = np.r_[0:6, 18:24]
-    sub2 = lambda x: None if x is None else x[..., idx[:, None], idx[None, :]]
+    def sub2(x):
+        return None if x is None else x[..., idx[:, None], idx[None, :]]
     return dataclasses.replace(
         db, body_names=("body1", "body2"), body_positions=np.array([[-0.0475, 0.0], [0.0475, 0.0]]),
         added_mass=sub2(db.added_mass), radiation_damping=sub2(db.radiation_damping),

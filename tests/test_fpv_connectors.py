@@ -39,7 +39,8 @@ def _constrained_modes(model):
     the rotational spring about the line (y) as stiffness; M = M_rb + A_inf, C = hydrostatics."""
     h = model.element("hinges")
     ra, rb = np.asarray(h.point_a[0]), np.asarray(h.point_b[0])
-    skew = lambda r: np.array([[0, -r[2], r[1]], [r[2], 0, -r[0]], [-r[1], r[0], 0]])
+    def skew(r):
+        return np.array([[0, -r[2], r[1]], [r[2], 0, -r[0]], [-r[1], r[0], 0]])
     g = np.zeros((5, 12))
     g[:3, 0:3], g[:3, 3:6] = -np.eye(3), skew(ra)  # -(x_a + theta_a x r_a)
     g[:3, 6:9], g[:3, 9:12] = np.eye(3), -skew(rb)

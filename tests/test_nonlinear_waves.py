@@ -178,7 +178,8 @@ def _splash_reference(a, period, h, d, freeboard, length, width, cd, n=4000):
         eta = a * np.cos(th)
         zk = -h * (d + eta) / (h + eta)  # stretched depth of the keel
         ztop = h * (np.minimum(eta, freeboard) - eta) / (h + eta)  # ... and of the wet top (surface or deck edge)
-        prim = lambda zs: (zs + h) / 2 + np.sinh(2 * k * (zs + h)) / (4 * k)
+        def prim(zs):
+            return (zs + h) / 2 + np.sinh(2 * k * (zs + h)) / (4 * k)
         depth_integral = (1 + eta / h) * (prim(ztop) - prim(zk)) / np.sinh(k * h) ** 2
         uu = (omega * a) ** 2 * np.cos(th) * np.abs(np.cos(th)) * depth_integral
         total += np.where(eta > -d, 0.25 * RHO * cd * width * uu, 0.0)  # a wall with its keel above the trough is dry
@@ -505,7 +506,8 @@ def test_quadrature_convergence_in_a_steep_wave():
         return np.array(out)
 
     ref, got, bad = loads(fine), loads(default), loads(coarse)
-    err = lambda x, j: np.max(np.abs(x[:, j] - ref[:, j])) / np.max(np.abs(ref[:, j]))
+    def err(x, j):
+        return np.max(np.abs(x[:, j] - ref[:, j])) / np.max(np.abs(ref[:, j]))
     assert max(err(got, 0), err(got, 2), err(got, 4)) < 1e-3, (err(got, 0), err(got, 2), err(got, 4))
     assert err(bad, 0) + err(bad, 2) + err(bad, 4) > err(got, 0) + err(got, 2) + err(got, 4)
 

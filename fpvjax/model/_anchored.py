@@ -121,7 +121,8 @@ def anchored_mooring(array, lines, *, name: str = "anchors") -> AnchoredMooring:
         i, local = array.resolve_hole(ln["fairlead"])
         body.append(i)
         fair.append(local)
-    f64 = lambda x: jnp.asarray(np.asarray(x, dtype=float))
+    def f64(x):
+        return jnp.asarray(np.asarray(x, dtype=float))
     return AnchoredMooring(name=name, line_names=tuple(ln["name"] for ln in lines), body=tuple(body), fairlead=f64(fair),
                            anchor=f64([ln["anchor"] for ln in lines]), length=f64([ln["length"] for ln in lines]),
                            ea=f64([ln["ea"] for ln in lines]), weight=f64([ln["weight"] for ln in lines]))

@@ -159,7 +159,8 @@ def fenders_from_array(array: ArrayDefinition, *, name: str = "fenders") -> Fend
             nrm[e.axis] = -float(e.sign)
             normals.append(nrm)
             offsets.append(half_b[e.axis])
-    f64 = lambda x: jnp.asarray(np.asarray(x, dtype=float))
+    def f64(x):
+        return jnp.asarray(np.asarray(x, dtype=float))
     return Fenders(name=name, fender_names=tuple(f.name for f in fenders),
                    body_a=tuple(array.float_index(f.a) for f in fenders), body_b=tuple(array.float_index(f.b) for f in fenders),
                    pair_names=tuple((f.a, f.b) for f in fenders), point_a=f64(pts), normal_b=f64(normals), offset_b=f64(offsets),

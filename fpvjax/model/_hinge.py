@@ -65,7 +65,8 @@ def hinges_from_array(array: ArrayDefinition, *, name: str = "hinges") -> Hinges
         axes.append(orthonormal_axes(p1 - p0))
         k.append([h.translational_stiffness] * 3 + [h.rotational_stiffness] + [h.bending_stiffness] * 2)
         c.append([h.translational_damping] * 3 + [h.rotational_damping] + [h.bending_damping] * 2)
-    f64 = lambda x: jnp.asarray(np.asarray(x, dtype=float))
+    def f64(x):
+        return jnp.asarray(np.asarray(x, dtype=float))
     return Hinges(name=name, joint_names=tuple(h.name for h in hinges),
                   body_a=tuple(array.float_index(h.a) for h in hinges), body_b=tuple(array.float_index(h.b) for h in hinges),
                   point_a=f64(pa), point_b=f64(pb), axes=f64(axes), stiffness=f64(k), damping=f64(c))

@@ -47,7 +47,8 @@ def links_from_array(array: ArrayDefinition, *, name: str = "links") -> Links | 
         la, lb = local_points(array, array.float_index(lk.a), array.float_index(lk.b), link_point(array, lk))
         pa.append(la)
         pb.append(lb)
-    f64 = lambda x: jnp.asarray(np.asarray(x, dtype=float))
+    def f64(x):
+        return jnp.asarray(np.asarray(x, dtype=float))
     return Links(name=name, joint_names=tuple(lk.name for lk in links),
                  body_a=tuple(array.float_index(lk.a) for lk in links), body_b=tuple(array.float_index(lk.b) for lk in links),
                  point_a=f64(pa), point_b=f64(pb), axes=f64(np.broadcast_to(np.eye(3), (len(links), 3, 3))),

@@ -118,7 +118,8 @@ def box_surfaces(array, resolution: Resolution = DEFAULT_RESOLUTION) -> BoxSurfa
                              "Suggested solution: fix the float type, or use wave_loads='linear'.")
         parts.append(_box_lines(t.length, t.width, t.height, t.draft, resolution))
     node, weight = _gauss(resolution.n_along)
-    f64 = lambda x: jnp.asarray(np.asarray(x, dtype=float))
+    def f64(x):
+        return jnp.asarray(np.asarray(x, dtype=float))
     return BoxSurfaces(
         start=f64([p[0] for p in parts]), direction=f64([p[1] for p in parts]), normal=f64([p[2] for p in parts]),
         width=f64([p[3] for p in parts]), rest_position=f64([[f.x, f.y, 0.0] for f in array.floats]),
@@ -173,7 +174,8 @@ def placed_lines(surfaces: BoxSurfaces, q):
     and rotations (nb, 3, 3)."""
     rot = rotation_matrix(q[:, 3:])
     origin = surfaces.rest_position + q[:, :3]
-    place = lambda x: jnp.einsum("bij,blj->bli", rot, x)
+    def place(x):
+        return jnp.einsum("bij,blj->bli", rot, x)
     return origin[:, None, :] + place(surfaces.start), place(surfaces.direction), place(surfaces.normal), origin, rot
 
 
@@ -215,7 +217,8 @@ def float_pressure_load(surfaces: BoxSurfaces, i, q, wave, t, rho, g):
 
 
 def _one_float(surfaces: BoxSurfaces, i):
-    sl = lambda x: x[i : i + 1]
+    def sl(x):
+        return x[i : i + 1]
     return BoxSurfaces(start=sl(surfaces.start), direction=sl(surfaces.direction), normal=sl(surfaces.normal),
                        width=sl(surfaces.width), rest_position=sl(surfaces.rest_position), mass=sl(surfaces.mass),
                        com=sl(surfaces.com), face=surfaces.face, node=surfaces.node, weight=surfaces.weight)

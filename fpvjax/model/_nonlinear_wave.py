@@ -131,7 +131,8 @@ def incident_wave(omega, amplitude, *, heading_deg: float, water_depth: float, g
     omega = np.atleast_1d(np.asarray(omega, dtype=float))
     amplitude = np.atleast_1d(np.asarray(amplitude, dtype=complex))
     beta = np.radians(heading_deg)
-    f64 = lambda x: jnp.asarray(np.asarray(x, dtype=float))
+    def f64(x):
+        return jnp.asarray(np.asarray(x, dtype=float))
     return IncidentWave(omega=f64(omega), wavenumber=f64(wavenumber(omega, water_depth, g)),
                         amplitude_re=f64(amplitude.real), amplitude_im=f64(amplitude.imag),
                         direction=f64([np.cos(beta), np.sin(beta)]), water_depth=f64(water_depth),

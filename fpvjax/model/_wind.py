@@ -99,7 +99,8 @@ def panel_wind(array, wind, *, duration: float, name: str = "wind") -> PanelWind
     p = array.panels
     cd, cl = p.coefficients()
     f, a, ph = wind.components(duration)
-    f64 = lambda x: jnp.asarray(np.asarray(x, dtype=float))
+    def f64(x):
+        return jnp.asarray(np.asarray(x, dtype=float))
     nb = array.n_floats
     return PanelWind(name=name, speed=f64(wind.speed), drag_coefficient=f64(cd), lift_coefficient=f64(cl),
                      shielding=f64(p.shielding), area=f64(np.full(nb, p.area)), rho_air=f64(p.rho_air),
