@@ -79,6 +79,7 @@ nav:
       - The reference study: reference-study.md
   - Physics:
       - How the physics is done: physics.md
+      - Model assembly: model-assembly.md
       - Implicit integrator: implicit-integrator.md
       - Nonlinear wave loads: nonlinear-waves.md
       - Validation: validation.md
@@ -96,6 +97,7 @@ nav:
       - fpvjax.calibrate: api/calibrate.md
       - fpvjax.sweep: api/sweep.md
       - fpvjax.discover: api/discover.md
+      - fpvjax.fit: api/fit.md
       - fpvjax.io: api/io.md
       - fpvjax.plots: api/plots.md
       - fpvjax.study: api/study.md
