@@ -151,7 +151,7 @@ class RosenbrockW(diffrax.AbstractAdaptiveSolver):
         if self.jacobian_every == 1:
             # nothing to keep: a Jacobian in the solver state would be copied into every checkpoint
             return terms.vf(t0, y0, args), None, jnp.asarray(0, dtype=jnp.int32)
-        # the first step linearises (age 0); a placeholder of the right structure keeps the graph small
+        # the first step linearises (age 0); zeros of the right structure keep the graph small
         shape = jax.eval_shape(lambda: self.linearisation.linearise(lambda y: terms.vf(t0, y, args), t0, y0, args))
         jac = jax.tree_util.tree_map(lambda s: jnp.zeros(s.shape, s.dtype), shape)
         return terms.vf(t0, y0, args), jac, jnp.asarray(0, dtype=jnp.int32)
