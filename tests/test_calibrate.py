@@ -76,6 +76,7 @@ def test_synthesize_refuses_bad_input():
 
 
 # ---------------------------------------------------------------- recovery
+@pytest.mark.slow  # ~60 s; the noisy four-parameter fit of the default suite checks the same recovery within its standard errors
 def test_noise_free_run_recovers_four_parameters_within_1_percent(clean_run):
     result = calibrate(clean_run, FOUR, initial=START, measure_cost=False)
     for name, value in TRUTH.items():

@@ -17,6 +17,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 
+@pytest.mark.slow  # a whole discovery run (~90 s on two idle cores); the honesty rules' quick cases are in test_discover_honesty.py
 def test_steady_wind_is_not_explained_by_an_unphysical_rope_slack(db, array):
     """The issue's case: a steady horizontal load of 1.5 mN per float and its pitch moment (not in the library),
     WR5 trained, WR3 held out, 6 s, 5 % noise.  The old workflow accepted rope_slack with a compression fraction of

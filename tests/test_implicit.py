@@ -111,7 +111,7 @@ def _linear_system_errors(model, rng):
     return errors
 
 
-@pytest.mark.parametrize("kind", ["quasi-static", "lumped"])
+@pytest.mark.parametrize("kind", ["quasi-static", pytest.param("lumped", marks=pytest.mark.slow)])  # lumped: ~50 s
 def test_structured_solve_equals_the_dense_solve_on_the_moored_3x2(db, array, kind):
     from fpvjax.model import assemble, mooring_from_array, ropes_from_array
 
@@ -120,6 +120,7 @@ def test_structured_solve_equals_the_dense_solve_on_the_moored_3x2(db, array, ki
     assert max(errors) < 1e-10, errors
 
 
+@pytest.mark.slow  # ~35 s of compilation for 216 float DOFs
 def test_structured_solve_equals_the_dense_solve_on_a_6x6_lattice(db):
     """Per-float radiation pieces and 6 nb = 216 float DOFs: the structured J is the exact Jacobian there too."""
     import dataclasses

@@ -28,6 +28,7 @@ import jax.numpy as jnp
 
 from ..array import DOF_NAMES
 from ..model import ForceElement, Param
+from ._spec import EffectError, EffectSpec
 
 KINDS = ("gain", "offset", "lag")
 _PATTERN = re.compile(r"sensor\.(?P<channel>[A-Za-z0-9_]+)\.(?P<kind>gain|offset|lag)")
@@ -108,8 +109,6 @@ def _rate(channel, x, t, motion, model):
 
 
 def parse_sensor(name: str) -> tuple[str, str]:
-    from ._library import EffectError
-
     m = _PATTERN.fullmatch(name)
     if not m:
         raise EffectError(f"unknown sensor effect {name!r}. Suggested solution: write sensor.<channel>.<kind> with kind "
@@ -127,8 +126,6 @@ def sensor_model(entries, values=None) -> SensorModel:
 
 def sensor_spec(name: str):
     """The library entry of ``sensor.<channel>.<kind>``."""
-    from ._library import EffectSpec
-
     channel, kind = parse_sensor(name)
 
     def build(array, **values):
