@@ -3,6 +3,9 @@
 import os
 
 os.environ.setdefault("CAPYTAINE_PROGRESS_BAR", "False")
+# The command line's persistent compilation cache stays off: the suite measures a newcomer's first run
+# (the cache has its own test, tests/test_compile_cache.py, in subprocesses).
+os.environ["FPVJAX_COMPILATION_CACHE"] = "0"
 
 import jax  # noqa: E402
 import numpy as np  # noqa: E402

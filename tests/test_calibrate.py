@@ -86,9 +86,10 @@ def test_noise_free_run_recovers_four_parameters_within_1_percent(clean_run):
     assert result.converged and result.loss_history[0] == result.loss_initial
 
 
-# Adam's 150 iterations were the slowest default test (--durations under xdist); L-BFGS keeps the optax path,
-# on the same reverse-mode gradients, in the default suite.
-@pytest.mark.parametrize("method", ["lbfgs", pytest.param("adam", marks=pytest.mark.slow)])
+# Both are slow (about a minute each: the reverse-mode gradient's compile and 40-150 iterations); the default
+# suite keeps the reverse-mode gradient itself (test_reverse_mode_gradient_equals_the_gauss_newton_gradient).
+@pytest.mark.slow
+@pytest.mark.parametrize("method", ["lbfgs", "adam"])
 def test_gradient_optimisers_recover_the_surge_damping(clean_run, method):
     """optax's L-BFGS and Adam on reverse-mode gradients: one parameter (the others at their truth) from 2x off."""
     name = "damping.quadratic.surge"

@@ -347,9 +347,9 @@ def test_discover_cli_finds_hidden_pulley_friction(db, tmp_path, capsys):
     print(f"friction: found {step['parameters']}, held-out {before:.4g} -> {after:.4g}")
 
 
-def test_discover_cli_json_and_report_when_nothing_is_missing(db, tmp_path, capsys):
-    """``fpvjax discover --json --report`` on runs of the base model itself: the documented keys, no step, the
-    report written (the runs are the no-discovery test's, so the compiled solves are shared)."""
+def test_no_hidden_effect_no_discovery_through_the_cli(db, tmp_path, capsys):
+    """Truth = the base model: no candidate earns its parameters.  Run as ``fpvjax discover --json --report``: the
+    documented keys, no step, the report written."""
     from fpvjax.cli._main import main
     from fpvjax.io import write_run
 
@@ -362,27 +362,18 @@ def test_discover_cli_json_and_report_when_nothing_is_missing(db, tmp_path, caps
             ",".join(CANDIDATES), "--report", str(tmp_path / "report"), "--json"]
     assert main(argv) == 0
     d = json.loads(capsys.readouterr().out)
-    assert d["steps"] == [] and {"heldout_error", "residual_white"} <= set(d["final"])
+    assert d["steps"] == [], [(s["effect"], s["heldout_error_after"]) for s in d["steps"]]
+    assert {"heldout_error", "residual_white"} <= set(d["final"])
     assert d["final"]["heldout_error"] <= 1.5 * NOISE_FLOOR
     assert {s["effect"] for s in d["ranking"]} == set(CANDIDATES) and all("score" in s for s in d["ranking"])
+    # The best candidate promises less than the 5 % an effect must bring, so it is not even refitted.
+    best = d["ranking"][0]
+    assert best["score"] >= 0.975 * d["base"]["heldout_error"], (best["effect"], best["score"])
+    assert d["rejected"] is not None and d["rejected"]["effect"] == best["effect"]
     assert (tmp_path / "report" / "summary.md").read_text().startswith("#")
     assert (tmp_path / "report" / "result.json").stat().st_size > 1000
-
-
-def test_no_hidden_effect_no_discovery(db):
-    """Truth = the base model: no candidate earns its parameters."""
-    from fpvjax.discover import discover
-
-    tr, ho = scenario({}, db, seed=1, train=TRAIN[:1])
-    result = discover(tr, ho, candidates=CANDIDATES, db=db)
-    assert result.steps == [], [(s.effect, s.heldout_error_after) for s in result.steps]
-    assert result.final["heldout_error"] <= 1.5 * NOISE_FLOOR
-    # The best candidate promises less than the 5 % an effect must bring, so it is not even refitted.
-    best = result.ranking[0]
-    assert best.heldout_error >= 0.975 * result.base["heldout_error"], (best.effect, best.heldout_error)
-    assert result.rejected is not None and result.rejected.effect == best.effect
-    print(f"no effect: base held-out {result.base['heldout_error']:.4g}, best candidate {best.effect} "
-          f"predicts {best.heldout_error:.4g}; white {result.final['residual_white']}")
+    print(f"no effect: base held-out {d['base']['heldout_error']:.4g}, best candidate {best['effect']} "
+          f"predicts {best['score']:.4g}; white {d['final']['residual_white']}")
 
 
 def test_only_damping_leaves_have_a_neutral_value_to_drop():

@@ -99,14 +99,17 @@ def _linear_system_errors(model, rng):
     def fun(y):
         return _vector_field(0.3, y, args)
 
-    jac = jax.jacfwd(fun)(flat)
     lin = ModelLinearisation()
+
+    @jax.jit  # one program for every g (op by op, the structured factorisation dispatches thousands of small ones)
+    def both(flat, g, r):
+        u = lin.solve(lin.factor(lin.linearise(fun, 0.3, flat, args), g, args), r, args)
+        dense = jnp.linalg.solve(jnp.eye(flat.size) - g * jax.jacfwd(fun)(flat), r)
+        return u, dense
+
     errors = []
     for g in (1e-3, 1e-2, 1e-1):
-        factored = lin.factor(lin.linearise(fun, 0.3, flat, args), g, args)
-        r = jnp.asarray(rng.standard_normal(flat.shape))
-        u = lin.solve(factored, r, args)
-        dense = jnp.linalg.solve(jnp.eye(flat.size) - g * jac, r)
+        u, dense = both(flat, g, jnp.asarray(rng.standard_normal(flat.shape)))
         errors.append(float(jnp.max(jnp.abs(u - dense)) / jnp.max(jnp.abs(dense))))
     return errors
 

@@ -255,8 +255,8 @@ def test_per_float_radiation_on_neighbourhood_is_passive_and_fits_the_database(l
     rng = np.random.default_rng(0)
     v0 = rng.normal(size=(4, 6)) * np.array([0.01, 0.01, 0.01, 0.1, 0.1, 0.05])
     sim = simulate(model, None, duration=4.0, v0=v0, motion_rate=25.0)
-    energy = np.array([float(model.mechanical_energy(State(q=jnp.asarray(q), v=jnp.asarray(v), z=jnp.zeros(model.radiation.order),
-                                                            elements=None))) for q, v in zip(sim.q, sim.v)])
+    energy = np.asarray(jax.jit(jax.vmap(lambda q, v: model.mechanical_energy(
+        State(q=q, v=v, z=jnp.zeros(model.radiation.order), elements=None))))(jnp.asarray(sim.q), jnp.asarray(sim.v)))
     assert energy.max() <= energy[0] * (1 + 1e-9) and energy[-1] < 0.01 * energy[0]
     # and its regular-wave response is the frequency-domain response of its own database
     from fpvjax.analysis import first_harmonic

@@ -1,7 +1,10 @@
 """The notebooks run top to bottom (quick settings) so they cannot rot; each asserts its own numbers.
 
-Each executed copy is kept (``build/notebooks/``) for the docs build, which renders it
-instead of executing the notebook a second time (``docs/contributing.md``).
+The docs build executes every notebook without a fresh executed copy (two at a time), and a
+failing assert cell fails the build, so ``.ci/run`` proves them on every run; here they are
+slow tests (``-m slow``; about seven CPU minutes together), for a contributor who changes a
+notebook. Each executed copy is kept (``build/notebooks/``), and the docs build renders it
+instead of executing the notebook again (``docs/contributing.md``).
 """
 
 import importlib.util
@@ -21,6 +24,7 @@ def test_there_are_notebooks():
     assert len(NOTEBOOKS) >= 4
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=[p.stem for p in NOTEBOOKS])
 def test_notebook_runs(path, tmp_path):
     nb = nbexec.execute(path, tmp_path)  # raises CellExecutionError when a cell (one of its asserts) fails

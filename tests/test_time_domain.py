@@ -121,9 +121,10 @@ def test_energy_never_grows_without_excitation(db, array):
     q0[:, 3] = rng.uniform(-0.02, 0.02, 6)
     q0[:, 4] = rng.uniform(-0.02, 0.02, 6)
     sim = simulate(model, None, duration=3.0, q0=q0, motion_rate=500.0, settings=SolverSettings(rtol=1e-9, atol=1e-12))
-    e = np.array([float(model.mechanical_energy(type(model.initial_state())(q=jnp.asarray(q), v=jnp.asarray(v),
-                                                                             z=jnp.zeros(model.radiation.order), elements=None)))
-                  for q, v in zip(sim.q, sim.v)])
+    state = type(model.initial_state())
+    energy = jax.jit(jax.vmap(lambda q, v: model.mechanical_energy(
+        state(q=q, v=v, z=jnp.zeros(model.radiation.order), elements=None))))  # every sample in one program
+    e = np.asarray(energy(jnp.asarray(sim.q), jnp.asarray(sim.v)))
     assert e.max() <= e[0] * (1 + 1e-6)
     assert e[-1] < 0.05 * e[0]  # and radiation does take it away
 

@@ -21,6 +21,7 @@ from __future__ import annotations
 import ast
 import logging
 import os
+from concurrent.futures import ThreadPoolExecutor
 import re
 import shutil
 import sys
@@ -85,18 +86,25 @@ def on_pre_build(config):
     for stale in target.glob("*.ipynb"):
         if not (notebooks.NOTEBOOK_DIR / stale.name).exists():
             stale.unlink()
-    for path in notebooks.notebooks():
-        copy = notebooks.fresh_copy(path)
-        if copy is None:
-            if os.environ.get("FPVJAX_DOCS_EXECUTE", "1") == "0":
-                log.warning("%s: no fresh executed copy and FPVJAX_DOCS_EXECUTE=0: rendered without outputs", path.name)
-                copy = path
-            else:
-                log.info("%s: no fresh executed copy in %s, executing it (quick settings)", path.name,
-                         notebooks.executed_dir())
-                with tempfile.TemporaryDirectory() as work:
-                    notebooks.execute(path, Path(work))
-                copy = notebooks.executed_dir() / path.name
+    paths = notebooks.notebooks()
+    todo = [p for p in paths if notebooks.fresh_copy(p) is None]
+    if todo and os.environ.get("FPVJAX_DOCS_EXECUTE", "1") == "0":
+        for path in todo:
+            log.warning("%s: no fresh executed copy and FPVJAX_DOCS_EXECUTE=0: rendered without outputs", path.name)
+    elif todo:
+        # Each notebook runs in its own kernel (a process), so threads run them side by side, one per core;
+        # a failing assert cell raises here and fails the build.
+        log.info("executing %s (quick settings) into %s", ", ".join(p.name for p in todo), notebooks.executed_dir())
+
+        def run(path):
+            with tempfile.TemporaryDirectory() as work:
+                notebooks.execute(path, Path(work))
+
+        with ThreadPoolExecutor(max_workers=max(1, min(len(todo), os.cpu_count() or 1))) as pool:
+            for future in [pool.submit(run, p) for p in todo]:
+                future.result()
+    for path in paths:
+        copy = notebooks.fresh_copy(path) or path
         dest = target / path.name
         if not dest.exists() or dest.read_bytes() != copy.read_bytes():
             shutil.copyfile(copy, dest)

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import hashlib
 import os
+import threading
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -52,32 +53,25 @@ def fresh_copy(path: Path) -> Path | None:
 def execute(path: Path, workdir: Path, timeout: int = 900):
     """Execute ``path`` with quick settings in ``workdir``; write the executed copy; return the notebook.
 
-    The kernel inherits the environment with ``FPVJAX_NOTEBOOK_QUICK=1`` and without
+    The kernel gets this process's environment with ``FPVJAX_NOTEBOOK_QUICK=1`` and without
     ``MPLBACKEND`` (CI sets Agg; the kernel must use its inline backend so the plots are
-    kept as outputs). Raises nbclient's ``CellExecutionError`` when a cell (an assert) fails;
-    no copy is written then.
+    kept as outputs); this process's own environment is not changed, so several notebooks
+    can execute side by side. Raises nbclient's ``CellExecutionError`` when a cell (an
+    assert) fails; no copy is written then.
     """
     import nbformat
     from nbclient import NotebookClient
 
-    env_before = {k: os.environ.get(k) for k in ("FPVJAX_NOTEBOOK_QUICK", "MPLBACKEND")}
-    os.environ["FPVJAX_NOTEBOOK_QUICK"] = "1"
-    os.environ.pop("MPLBACKEND", None)
-    try:
-        nb = nbformat.read(path, as_version=4)
-        stamp = fingerprint(path)
-        NotebookClient(nb, timeout=timeout, kernel_name="python3",
-                       resources={"metadata": {"path": str(workdir)}}).execute()
-    finally:
-        for k, v in env_before.items():
-            if v is None:
-                os.environ.pop(k, None)
-            else:
-                os.environ[k] = v
+    env = {k: v for k, v in os.environ.items() if k != "MPLBACKEND"}
+    env["FPVJAX_NOTEBOOK_QUICK"] = "1"
+    nb = nbformat.read(path, as_version=4)
+    stamp = fingerprint(path)
+    NotebookClient(nb, timeout=timeout, kernel_name="python3",
+                   resources={"metadata": {"path": str(workdir)}}).execute(env=env)
     nb.metadata[FINGERPRINT_KEY] = stamp
     out = executed_dir()
     out.mkdir(parents=True, exist_ok=True)
-    tmp = out / f".{path.name}.{os.getpid()}.tmp"
+    tmp = out / f".{path.name}.{os.getpid()}.{threading.get_ident()}.tmp"
     nbformat.write(nb, tmp)
     tmp.replace(out / path.name)  # atomic: parallel test workers never see half a file
     return nb

@@ -127,6 +127,9 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING, stream=sys.stderr,
                         format="%(levelname)s %(name)s: %(message)s")
+    from .._compile_cache import enable_compilation_cache
+
+    enable_compilation_cache()
     try:
         args.func(args)
     except (CliError, ArrayDefinitionError, HydroDatabaseError, ParameterError, ValueError, FileNotFoundError) as err:
