@@ -41,14 +41,8 @@ CASES = {
 }
 
 
-#: Measured (benchmarks/results/calibration.json, long_records.after): from the defaults the WR3 fit converges by the
-#: standard-error rule (GN step 0.079 SE) at a local optimum 1.5e-3 above the truth-started loss, 28-59 SE away.
-_LOCAL_OPTIMUM = pytest.mark.xfail(strict=True, reason="the defaults start converges to a local optimum of the profiled loss "
-                                   "(needs a global step: multi-start or an offset-basin search)")
-
-
 @pytest.mark.slow
-@pytest.mark.parametrize("name", [pytest.param(n, marks=_LOCAL_OPTIMUM) if n == "wr3-30s" else n for n in CASES])
+@pytest.mark.parametrize("name", list(CASES))
 def test_fit_from_the_defaults_reaches_the_fit_from_the_truth(name):
     spec = CASES[name]
     run = synthesize(spec["case"], params=spec["truth"], duration=spec["duration"], seed=spec["seed"],

@@ -10,12 +10,13 @@
 """
 
 from ._calibrate import calibrate as calibrate
-from ._problem import LOSSES as LOSSES, CalibrationProblem as CalibrationProblem
+from ._problem import CALIBRATION_SETTINGS as CALIBRATION_SETTINGS, LOSSES as LOSSES, CalibrationProblem as CalibrationProblem
 from ._optimise import METHODS as METHODS
 from ._result import CalibrationResult as CalibrationResult
 from ._synth import (
     DEFAULT_TENSION_RESOLUTION as DEFAULT_TENSION_RESOLUTION,
     SynthesisError as SynthesisError,
+    TRUTH_SETTINGS as TRUTH_SETTINGS,
     decay_case as decay_case,
     synthesize as synthesize,
 )

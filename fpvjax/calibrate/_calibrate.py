@@ -55,7 +55,7 @@ def calibrate(runs, fit, *, method: str = "lm", progress: bool = False, measure_
         grid_rate: simulation output rate [Hz] interpolated onto the measured times (default 400).
         max_time_offset: simulated margin beyond the record [s] (default 0.1).
         max_frequency: top of the spectral loss's band [Hz] (default 5).
-        settings: :class:`fpvjax.sim.SolverSettings`.
+        settings: :class:`fpvjax.sim.SolverSettings` (default ``CALIBRATION_SETTINGS``: Tsit5 at rtol 1e-9, atol 1e-12).
 
     Optimiser options: ``max_iterations`` (all methods); ``step_tolerance`` (the convergence threshold on
     the Gauss-Newton step in standard errors, default 0.1), ``stall_steps``, ``max_rejections``, ``max_step``,

@@ -28,6 +28,12 @@ from ._residuals import Group, group_forward, group_jacobian, group_value_and_gr
 from ..fit import TIME_OFFSET_SCALE, CalibrationError, ParameterMap, RunKernel, make_fit_parameters, stack_runs
 
 LOSSES = ("time", "spectral", "statistics")
+#: The calibration's solver settings when none are given.  The simulation's numerical error must sit
+#: well below what the record resolves: at the simulator's default rtol 1e-6 it roughens the loss of
+#: a 30 s WR3 record into local minima a few standard errors apart (loss ripples of ~250 noise
+#: variances; benchmarks/calibration.py --long), which trap the fit from the defaults; at 1e-9 the
+#: loss along the same line is one smooth bowl, at about 1.6x the cost per simulation.
+CALIBRATION_SETTINGS = SolverSettings(rtol=1e-9, atol=1e-12)
 
 
 @eqx.filter_jit
@@ -141,7 +147,7 @@ class CalibrationProblem:
         self.fit_time_offset = bool(fit_time_offset) and max_time_offset > 0
         self.max_time_offset = float(max_time_offset)
         self.labels = [p.label for p in self.preps]
-        self.settings = settings or SolverSettings()
+        self.settings = settings or CALIBRATION_SETTINGS
         self.grid_rate = float(grid_rate)
         self.max_frequency = float(max_frequency)
         if db is None and any(p.wave is not None for p in self.preps):
@@ -243,42 +249,6 @@ class CalibrationProblem:
                for p, row in zip(preps, ends)]
         sa = [[math.sqrt(p.weight[c] / (n_bins * W)) / p.scale[c] for c in chans] for p in preps]
         return (int(n_win), int(nperseg), int(n_bins), float(rate)), np.asarray(ends), np.asarray(ref), np.asarray(sa)
-
-    # ------------------------------------------------------------------ record-length continuation
-    @property
-    def windows(self) -> list[tuple[float, float]]:
-        """Each run's fitted window (t_start, t_end) [s]."""
-        return [(p.t_start, p.t_end) for p in self.preps]
-
-    def set_horizon(self, length: float | None) -> None:
-        r"""Fit only the first ``length`` seconds of every run's window (None: the whole windows).
-
-        The time residual's rows after ``t_start + length`` get weight 0 and the others are
-        scaled by :math:`\sqrt{N / N_h}` per channel (usable samples in the window and in the
-        horizon), so the loss stays a mean squared error; the simulation, its compiled program
-        and the other losses are unchanged.  A stage of the continuation in record length
-        (:func:`~._optimise.continuation_lengths`).
-        """
-        if not hasattr(self, "_full_groups"):
-            self._full_groups = list(self.groups)
-        if length is None:
-            self.groups = list(self._full_groups)
-            return
-        if not (isinstance(length, (int, float)) and length > 0):
-            raise CalibrationError(f"the horizon must be a positive length [s], got {length!r}.")
-        groups = []
-        for group, runs in zip(self._full_groups, self.group_runs):
-            ends = np.array([self.preps[k].t_start + float(length) for k in runs])
-            a_new = []
-            for t, a in zip(group.runs.t, group.runs.a):
-                t, a = np.asarray(t), np.asarray(a)
-                keep = (t <= ends[:, None])[:, None, :] & (a != 0.0)
-                n_full = np.count_nonzero(a, axis=-1)
-                n_keep = np.count_nonzero(keep, axis=-1)
-                scale = np.sqrt(np.where(n_keep > 0, n_full / np.maximum(n_keep, 1), 0.0))
-                a_new.append(jnp.asarray(np.where(keep, a * scale[..., None], 0.0)))
-            groups.append(eqx.tree_at(lambda g: g.runs.a, group, tuple(a_new)))
-        self.groups = groups
 
     # ------------------------------------------------------------------ vector <-> values
     @property

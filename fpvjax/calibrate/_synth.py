@@ -37,7 +37,7 @@ from ..cases import DECAY_DAMPING, LoadCase, load_case
 from ..hydro import load_database
 from ..io import Run
 from ..model import DEFAULT_MOORING, model_parameters, set_parameters
-from ..sim import case_model, check_result, default_max_steps
+from ..sim import SolverSettings, case_model, check_result, default_max_steps
 from ..sim import channels as simulated_channels
 from ..waves import wave_load
 
@@ -46,6 +46,10 @@ from ..waves import wave_load
 #: between levels.  A coarser 0.2 mN, with 5 % noise too small to dither it, biased a fitted
 #: surge damping by about one standard error (+0.17 %, 5 seeds); 0.1 mN did not.
 DEFAULT_TENSION_RESOLUTION = 1.0e-4
+#: Solver settings of the truth simulation when none are given: a reference solution.  A fit at the
+#: calibration's own tolerances must not share the truth's numerical error (at equal tolerances
+#: the model at the true values reproduces that error exactly, a match no measurement gives).
+TRUTH_SETTINGS = SolverSettings(rtol=1e-10, atol=1e-13)
 #: When ``time_offset`` is None it is drawn uniformly from +-MAX_RANDOM_OFFSET [s] (seeded).
 MAX_RANDOM_OFFSET = 0.02
 
@@ -141,7 +145,8 @@ def synthesize(
             discrepancy workflow); their names are recorded in the truth.
         db: hydro database (default loaded for ``array``).
         mooring: mooring model of the assembled truth (``quasi-static``, ``lumped``, ``auto``).
-        settings: solver settings of the truth simulation (:class:`fpvjax.sim.SolverSettings`; default Tsit5).
+        settings: solver settings of the truth simulation (:class:`fpvjax.sim.SolverSettings`; default
+            :data:`TRUTH_SETTINGS`, Tsit5 at rtol 1e-10, atol 1e-13).
     Returns:
         a :class:`fpvjax.io.Run` in the measured-run format with attributes ``source`` and ``truth``.
     Raises:
@@ -160,7 +165,8 @@ def synthesize(
     model, db = _truth_model(case, array, params, values, model=model, effects=effects, db=db, mooring=mooring)
     q0 = offset_array(initial_offset, model.n_bodies)
     channels, channel_attrs = _sampled_truth(model, case, db, q0, duration=duration, offset=offset,
-                                             motion_rate=motion_rate, tension_rate=tension_rate, settings=settings)
+                                             motion_rate=motion_rate, tension_rate=tension_rate,
+                                             settings=TRUTH_SETTINGS if settings is None else settings)
     degraded = _degrade(channels, rng, noise_frac=noise_frac, tension_resolution=tension_resolution)
     truth = {
         "parameters": {n: float(p.get(model)) for n, p in model_parameters(model).items()},
@@ -228,7 +234,7 @@ def _sampled_truth(model, case: LoadCase, db, q0, *, duration: float, offset: fl
     out, result = _truth_channels(model, load, jnp.asarray(sim_m), jnp.asarray(sim_t), sim_duration, jnp.asarray(q0),
                                   settings)
     out = {k: np.asarray(v) for k, v in out.items()}
-    check_result(result, settings, (settings.max_steps if settings else None) or default_max_steps(sim_duration),
+    check_result(result, settings, (settings.max_steps if settings else None) or default_max_steps(sim_duration, settings),
                  values=out)
     channels, channel_attrs = {}, {}
     for name, x in out.items():

@@ -120,7 +120,7 @@ def _states(u, kernel, learned, drive):
     y0, q_static = start_state(model, kernel.q0)
     grid = _grid(kernel)
     (ys,), result, _ = solve(model, kernel.load, y0, (grid,), kernel.duration, kernel.settings,
-                             default_max_steps(kernel.duration))
+                             default_max_steps(kernel.duration, kernel.settings))
     out = channels_from_states(model, grid, ys, ys, q_static)
     return jnp.stack([out[c] for c in kernel.channels]), result, ys
 

@@ -22,8 +22,14 @@ from ._simulate import RESULT_NAMES, SimulationError, SolverSettings, _explain, 
 from ._statics import static_state
 
 
-def default_max_steps(duration: float) -> int:
-    return max(4096, int(2000 * duration))
+def default_max_steps(duration: float, settings: SolverSettings | None = None) -> int:
+    r"""The step budget of a ``duration`` [s] solve: 2000 steps per second at rtol 1e-6 (at least 4096).
+
+    A tighter ``settings.rtol`` raises it as an explicit 5th-order method's step count grows,
+    :math:`(10^{-6} / \mathrm{rtol})^{1/5}` (4x at 1e-9, 6.3x at 1e-10).
+    """
+    rtol = getattr(settings, "rtol", None) or 1e-6
+    return max(4096, int(2000 * duration * max(1.0, (1e-6 / rtol) ** 0.2)))
 
 
 def channels(model, load, t_motion, t_tension, *, duration: float, settings: SolverSettings | None = None,
@@ -44,7 +50,7 @@ def channels(model, load, t_motion, t_tension, *, duration: float, settings: Sol
         (dict name -> (nt,) array, diffrax result code).
     """
     settings = settings or SolverSettings()
-    max_steps = max_steps or settings.max_steps or default_max_steps(duration)
+    max_steps = max_steps or settings.max_steps or default_max_steps(duration, settings)
     y0, q_static = start_state(model, q0, v0, from_rest, static)
     (motion, tension), result, _ = solve(model, load, y0, (jnp.asarray(t_motion), jnp.asarray(t_tension)),
                                          float(duration), settings, max_steps)
@@ -96,7 +102,7 @@ def ensemble_channels(model, member, values, loads, t_motion, t_tension, *, dura
         (dict name -> (B, nt), result codes (B,): every member has the ensemble's code).
     """
     settings = settings or SolverSettings()
-    max_steps = max_steps or settings.max_steps or default_max_steps(duration)
+    max_steps = max_steps or settings.max_steps or default_max_steps(duration, settings)
     y0s, q_statics = jax.vmap(lambda v, st: start_state(member(model, v), q0, v0, from_rest, st),
                               in_axes=(0, None if statics is None else 0))(values, statics)
     (motion, tension), result, _ = solve_ensemble(model, member, values, loads, y0s,

@@ -160,7 +160,7 @@ def sensitivity(model_or_case, statistic, wrt, *, case=None, at: dict | None = N
     t_motion = np.arange(0.0, duration + 1e-12, 1.0 / 120.0)
     t_tension = np.arange(0.0, duration + 1e-12, 1.0 / 50.0)
     load = wave_load(case.wave(), db, duration=duration) if (case is not None and case.is_wave) else None
-    max_steps = int(max_steps or settings.max_steps or default_max_steps(duration))
+    max_steps = int(max_steps or settings.max_steps or default_max_steps(duration, settings))
     single = isinstance(statistic, str) or callable(statistic)
     statistics = [statistic] if single else list(statistic)
     if not statistics:

@@ -217,7 +217,7 @@ def _make_job(model, plan, case, db, duration: float, *, settings, max_steps, ro
     t_tension = np.arange(0.0, duration + 1e-12, 1.0 / TENSION_RATE)
     loads, load_index = _loads(plan, case, db, duration)
     config = ForwardConfig(names=plan.model_names, duration=duration, settings=settings,
-                           max_steps=int(max_steps or settings.max_steps or default_max_steps(duration)),
+                           max_steps=int(max_steps or settings.max_steps or default_max_steps(duration, settings)),
                            load_batched=load_index is not None, rope_lengths=bool(rope_lengths),
                            shared_steps=steps == "shared")
     cases = tuple(plan.member_case(case, i) for i in range(plan.n_members))
