@@ -31,7 +31,7 @@ LOSSES = ("time", "spectral", "statistics")
 #: The calibration's solver settings when none are given.  The simulation's numerical error must sit
 #: well below what the record resolves: at the simulator's default rtol 1e-6 it roughens the loss of
 #: a 30 s WR3 record into local minima a few standard errors apart (loss ripples of ~250 noise
-#: variances; benchmarks/calibration.py --long), which trap the fit from the defaults; at 1e-9 the
+#: variances along the line between two fits' optima), which trap the fit from the defaults; at 1e-9 the
 #: loss along the same line is one smooth bowl, at about 1.6x the cost per simulation.
 CALIBRATION_SETTINGS = SolverSettings(rtol=1e-9, atol=1e-12)
 

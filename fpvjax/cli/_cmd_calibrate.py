@@ -67,7 +67,7 @@ def _weights(assignments) -> dict:
 
 
 def run(args):
-    from ..calibrate import calibrate
+    from ..calibrate import CALIBRATION_SETTINGS, calibrate
     from ..calibrate._report import write_report
     from ..sim import case_model
 
@@ -100,7 +100,8 @@ def run(args):
     result = calibrate(paths, args.fit, method=args.method, progress=not args.json, model=model, db=db, params=fixed,
                        initial=initial, bounds=bounds, channels=channels, weights=_weights(args.weight), loss=args.loss,
                        t_start=args.t_start, fit_time_offset=not args.no_time_offset, cases_file=args.cases,
-                       settings=solver_settings(args, args.mooring), **options)
+                       settings=solver_settings(args, args.mooring, rtol=CALIBRATION_SETTINGS.rtol,
+                                                atol=CALIBRATION_SETTINGS.atol), **options)
     out = result.to_dict()
     if report is not None:
         written = write_report(result, report)

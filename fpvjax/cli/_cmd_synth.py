@@ -48,7 +48,7 @@ def _offsets(assignments) -> dict:
 
 
 def run(args):
-    from ..calibrate import DEFAULT_TENSION_RESOLUTION, decay_case, synthesize
+    from ..calibrate import DEFAULT_TENSION_RESOLUTION, TRUTH_SETTINGS, decay_case, synthesize
     from ..cases import load_case
     from ..io import write_run
     from ..sim import case_model
@@ -84,7 +84,7 @@ def run(args):
                       tension_resolution=DEFAULT_TENSION_RESOLUTION if args.tension_resolution is None else args.tension_resolution,
                       time_offset=args.time_offset, motion_rate=args.motion_rate, tension_rate=args.tension_rate,
                       array=array, duration=args.duration, initial_offset=offsets or None, db=db, mooring=args.mooring,
-                      settings=solver_settings(args, args.mooring))
+                      settings=solver_settings(args, args.mooring, rtol=TRUTH_SETTINGS.rtol, atol=TRUTH_SETTINGS.atol))
     write_run(run_, out)
     truth = dict(run_.attrs["truth"])
     summary = {"out": str(out), "case": case.name, "kind": case.kind, "array": array.name,
