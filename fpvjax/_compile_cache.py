@@ -19,10 +19,12 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
+from ._paths import cache_root
+
 
 def compilation_cache_dir() -> Path:
     """``$FPVJAX_CACHE/jax`` (default ``~/.cache/fpvjax/jax``)."""
-    return Path(os.environ.get("FPVJAX_CACHE", Path.home() / ".cache" / "fpvjax")) / "jax"
+    return cache_root() / "jax"
 
 
 def enable_compilation_cache(path: str | os.PathLike | None = None) -> Path | None:

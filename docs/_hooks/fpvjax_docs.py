@@ -21,11 +21,11 @@ from __future__ import annotations
 import ast
 import logging
 import os
-from concurrent.futures import ThreadPoolExecutor
 import re
 import shutil
 import sys
 import tempfile
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -86,8 +86,8 @@ def on_pre_build(config):
     for stale in target.glob("*.ipynb"):
         if not (notebooks.NOTEBOOK_DIR / stale.name).exists():
             stale.unlink()
-    paths = notebooks.notebooks()
-    todo = [p for p in paths if notebooks.fresh_copy(p) is None]
+    copies = {p: notebooks.fresh_copy(p) for p in notebooks.notebooks()}
+    todo = [p for p, copy in copies.items() if copy is None]
     if todo and os.environ.get("FPVJAX_DOCS_EXECUTE", "1") == "0":
         for path in todo:
             log.warning("%s: no fresh executed copy and FPVJAX_DOCS_EXECUTE=0: rendered without outputs", path.name)
@@ -103,8 +103,9 @@ def on_pre_build(config):
         with ThreadPoolExecutor(max_workers=max(1, min(len(todo), os.cpu_count() or 1))) as pool:
             for future in [pool.submit(run, p) for p in todo]:
                 future.result()
-    for path in paths:
-        copy = notebooks.fresh_copy(path) or path
+        copies.update({p: notebooks.executed_dir() / p.name for p in todo})
+    for path, copy in copies.items():
+        copy = copy or path
         dest = target / path.name
         if not dest.exists() or dest.read_bytes() != copy.read_bytes():
             shutil.copyfile(copy, dest)

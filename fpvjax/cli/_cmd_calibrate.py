@@ -100,8 +100,7 @@ def run(args):
     result = calibrate(paths, args.fit, method=args.method, progress=not args.json, model=model, db=db, params=fixed,
                        initial=initial, bounds=bounds, channels=channels, weights=_weights(args.weight), loss=args.loss,
                        t_start=args.t_start, fit_time_offset=not args.no_time_offset, cases_file=args.cases,
-                       settings=solver_settings(args, args.mooring, rtol=CALIBRATION_SETTINGS.rtol,
-                                                atol=CALIBRATION_SETTINGS.atol), **options)
+                       settings=solver_settings(args, args.mooring, base=CALIBRATION_SETTINGS), **options)
     out = result.to_dict()
     if report is not None:
         written = write_report(result, report)

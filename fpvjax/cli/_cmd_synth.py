@@ -84,7 +84,7 @@ def run(args):
                       tension_resolution=DEFAULT_TENSION_RESOLUTION if args.tension_resolution is None else args.tension_resolution,
                       time_offset=args.time_offset, motion_rate=args.motion_rate, tension_rate=args.tension_rate,
                       array=array, duration=args.duration, initial_offset=offsets or None, db=db, mooring=args.mooring,
-                      settings=solver_settings(args, args.mooring, rtol=TRUTH_SETTINGS.rtol, atol=TRUTH_SETTINGS.atol))
+                      settings=solver_settings(args, args.mooring, base=TRUTH_SETTINGS))
     write_run(run_, out)
     truth = dict(run_.attrs["truth"])
     summary = {"out": str(out), "case": case.name, "kind": case.kind, "array": array.name,

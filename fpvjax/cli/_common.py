@@ -103,9 +103,15 @@ def add_solver_arguments(p, *, max_steps_flag: str = "--max-steps"):
                    help="solver step budget (default 2000 per simulated second, at least 4096)")
 
 
-def solver_settings(args, mooring: str | None = None, **kwargs):
+def solver_settings(args, mooring: str | None = None, base=None, **kwargs):
     """The :class:`~fpvjax.sim.SolverSettings` of ``--solver`` and the step budget (see :func:`add_solver_arguments`);
-    without ``--solver``, the default for the mooring model (:func:`fpvjax.sim.default_solver`)."""
+    without ``--solver``, the default for the mooring model (:func:`fpvjax.sim.default_solver`).
+
+    ``base``: the settings the command's library function defaults to (e.g. the calibration's
+    tolerances), which the flags and ``kwargs`` then change; default ``SolverSettings()``.
+    """
+    import dataclasses
+
     from ..sim import SolverSettings
     from ..sim._simulate import default_solver
 
@@ -113,4 +119,4 @@ def solver_settings(args, mooring: str | None = None, **kwargs):
     if steps is not None and steps < 1:
         raise CliError(f"the step budget must be a positive number of steps, got {steps}.")
     solver = getattr(args, "solver", None) or default_solver(mooring)
-    return SolverSettings(solver=solver, max_steps=steps, **kwargs)
+    return dataclasses.replace(base or SolverSettings(), solver=solver, max_steps=steps, **kwargs)

@@ -6,13 +6,13 @@ import dataclasses
 import hashlib
 import json
 import logging
-import os
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
 
 import numpy as np
 
+from .._paths import cache_root
 from ..array import ArrayDefinition, array_to_dict, default_array
 from ._bem import solve_bodies, wavenumber
 from ._database import SCHEMA_VERSION, HydroDatabase, HydroDatabaseError
@@ -105,7 +105,7 @@ def cache_key(array: ArrayDefinition, settings: HydroSettings) -> str:
 
 def cache_dir() -> Path:
     """``$FPVJAX_CACHE`` or ``~/.cache/fpvjax``; databases live in its ``hydro/``."""
-    return Path(os.environ.get("FPVJAX_CACHE", Path.home() / ".cache" / "fpvjax")) / "hydro"
+    return cache_root() / "hydro"
 
 
 def rigid_body_inertia(array: ArrayDefinition, index: int) -> np.ndarray:
