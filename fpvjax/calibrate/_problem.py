@@ -29,10 +29,9 @@ from ..fit import TIME_OFFSET_SCALE, CalibrationError, ParameterMap, RunKernel, 
 
 LOSSES = ("time", "spectral", "statistics")
 #: The calibration's solver settings when none are given.  The simulation's numerical error must sit
-#: well below what the record resolves: at the simulator's default rtol 1e-6 it roughens the loss of
-#: a 30 s WR3 record into local minima a few standard errors apart (loss ripples of ~250 noise
-#: variances along the line between two fits' optima), which trap the fit from the defaults; at 1e-9 the
-#: loss along the same line is one smooth bowl, at about 1.6x the cost per simulation.
+#: well below what the record resolves, or it roughens the loss into local minima a few standard
+#: errors apart that trap the fit (the simulator's default rtol 1e-6 does that on 30 s records;
+#: docs/calibration-uncertainty.md, "Solver precision").
 CALIBRATION_SETTINGS = SolverSettings(rtol=1e-9, atol=1e-12)
 
 

@@ -100,7 +100,8 @@ def add_solver_arguments(p, *, max_steps_flag: str = "--max-steps"):
                    help="time integrator (default tsit5); rosw is the linearly implicit Rosenbrock-W method for "
                         "stiff ropes and lines")
     p.add_argument(max_steps_flag, dest="solver_max_steps", type=int, default=None, metavar="N",
-                   help="solver step budget (default 2000 per simulated second, at least 4096)")
+                   help="solver step budget (default 2000 per simulated second at rtol 1e-6, more for tighter "
+                        "tolerances, at least 4096)")
 
 
 def solver_settings(args, mooring: str | None = None, base=None, **kwargs):

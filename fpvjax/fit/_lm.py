@@ -17,8 +17,8 @@ Nielsen's rule (:math:`\lambda \leftarrow \lambda \max(1/3, 1 - (2\rho - 1)^3)` 
 predicted decrease).  The Jacobian is computed at each trial point together with the
 residual, so an accepted step needs no second solve.  Every step is capped at ``max_step``
 (default 1) in each unconstrained entry - a factor :math:`e` on a log-parameter, 10 ms on a
-time offset - a trust region without which a start 3x off can jump into a far basin (seen:
-diagonal ropes from 40 to 4800 N/m in one step).
+time offset - a trust region without which a start a few times off can jump into a far basin in one
+step.
 
 Three accelerations (each off unless asked for):
 
@@ -27,7 +27,7 @@ Three accelerations (each off unless asked for):
   run's best offset itself, and the optimiser steps in the physical parameters alone with
   the offset columns projected out of the Jacobian (Kaufman's approximation, :func:`projected`).
   Without it the offset walks in 10 ms trust-region steps while the stiffnesses change the
-  response's phase (seen: out to 42 ms and back to the true 13 ms over 12 iterations).
+  response's phase, out and back over many iterations.
 - ``extend``: after a step whose actual decrease exceeded 1.5x its prediction (the loss is
   nearly linear along it), forwards at 2x and 4x the next step (within the trust region) are
   tried first and the farthest that keeps improving is taken; one forward each.

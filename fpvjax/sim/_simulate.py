@@ -79,13 +79,14 @@ class SolverSettings:
             lumped-mass lines at their physical EA, whose axial modes are undamped and reach
             ~1e4 rad/s, an explicit step is bounded by stability, not accuracy; ``solver="rosw"``
             is not (``benchmarks/implicit.py``).
-        max_steps: step limit (None: 2000 per simulated second, at least 4096).
+        max_steps: step limit (None: :func:`fpvjax.sim._pure.default_max_steps`, 2000 per simulated
+            second at rtol 1e-6, raised as (1e-6 / rtol)^(1/5) for tighter tolerances, at least 4096).
         adjoint: a diffrax adjoint object, or ``"recursive"`` (reverse mode, checkpointed), ``"forward"``
             (forward mode) or ``"direct"``.
         checkpoints: checkpoints of the reverse pass.  None: 250 per simulated second
             (about the step count of the reference cases, so the reverse pass recomputes
-            little: 3.3x the forward cost instead of 4.4x with diffrax's default, for
-            roughly 3 kB of memory per checkpoint).
+            few steps; each checkpoint holds one state; ``benchmarks/time_domain.py`` measures
+            the gradient's cost against a forward).
     """
 
     solver: str | diffrax.AbstractSolver = "tsit5"

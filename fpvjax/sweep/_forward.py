@@ -22,9 +22,9 @@ states (diffrax saves the whole state at every output time, channels are compute
 from those afterwards), twice the output channels (computed, then copied out of the
 loop), ``STATE_COPIES`` working copies of the state (Tsit5's seven stages, y0, y1,
 the error estimate, controller and save carries, the static Newton solve), and the
-member's own load when loads are batched.  For the reference 3x2 array the estimate
-is 13-20 % above the measured figure (2 s and 6 s of WR10), so the first compiled
-chunk normally fits.
+member's own load when loads are batched.  The estimate counts every one of these
+buffers as live at once, so it bounds the compiled chunk's peak from above and the
+first compiled chunk normally fits (``tests/test_sweep.py::test_memory_budget_is_respected``).
 
 Why the compiled figure is the measurement: on the CPU, XLA's buffers are invisible
 to ``tracemalloc`` (they come from XLA's C++ allocator) and ``ru_maxrss`` is a
