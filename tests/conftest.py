@@ -14,7 +14,6 @@ import pytest  # noqa: E402
 jax.config.update("jax_enable_x64", True)
 jax.config.update("jax_numpy_dtype_promotion", "standard")
 
-
 @pytest.fixture(autouse=True)
 def _isolated_cache(tmp_path_factory, monkeypatch):
     """Tests never read or write the user's cache."""
@@ -46,3 +45,42 @@ def single_db():
     settings = HydroSettings(panel_size=0.006, omegas=tuple(np.linspace(2 * np.pi / 3.0, 2 * np.pi / 0.2, 40)),
                              headings_deg=(0.0,), drift=False)
     return arr, compute_database(arr, settings, progress=False)
+
+
+#: Where the slow proofs that take a ``proof_record`` keep their figures (docs/discovery.md's table is generated
+#: from it): ``FPVJAX_PROOF_RECORD=benchmarks/results/discovery_proofs.json python -m pytest -m slow -n 0 ...``.
+PROOF_RECORD = "FPVJAX_PROOF_RECORD"
+
+
+@pytest.fixture
+def proof_record(request):
+    """``proof_record(key, **figures)``: the test's figures, written with its outcome when it finishes (only when
+    ``FPVJAX_PROOF_RECORD`` names a JSON file)."""
+    rows = request.node.__dict__.setdefault("_proof_rows", {})
+
+    def put(key: str, **figures):
+        rows[key] = figures
+
+    return put
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_runtest_makereport(item, call):
+    outcome = yield
+    report = outcome.get_result()
+    rows, target = item.__dict__.get("_proof_rows"), os.environ.get(PROOF_RECORD)
+    if report.when != "call" or not rows or not target:
+        return
+    import datetime
+    import json
+
+    path = os.path.abspath(target)
+    data = json.loads(open(path).read()) if os.path.exists(path) else {"proofs": {}}
+    for key, figures in rows.items():
+        data["proofs"][key] = {**figures, "test": item.nodeid, "outcome": report.outcome,
+                               "seconds": round(report.duration, 1),
+                               "recorded": datetime.date.today().isoformat()}
+    tmp = path + ".tmp"
+    with open(tmp, "w") as fh:
+        json.dump(data, fh, indent=1, sort_keys=True)
+    os.replace(tmp, path)

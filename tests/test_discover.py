@@ -294,6 +294,21 @@ def noise_floor(result, hidden, base=TRUTH_DAMPING) -> float:
     return heldout(p, x).error
 
 
+def _found(result, hidden: dict) -> dict:
+    """The figures a proof records (before its asserts, so a failing proof records what it found): the effects
+    added in order, the dropped base terms, each hidden parameter's fitted value and standard error, the
+    held-out error before and after."""
+    d = result.to_dict()
+    fitted = {}
+    for name, params in hidden.items():
+        for p, truth in params.items():
+            got = d["final"]["parameters"].get(f"effect.{name}.{p}")
+            fitted[f"{name}.{p}"] = {"truth": truth, "value": got and got["value"], "std_error": got and got["std_error"]}
+    return {"effects": result.effects, "dropped": result.dropped, "fitted": fitted,
+            "heldout_before": d["base"]["heldout_error"], "heldout_after": d["final"]["heldout_error"],
+            "noise_floor_estimate": d["final"]["noise_floor"]}
+
+
 def _check_found(result, name, truth: dict, *, tol=0.15):
     """The first effect is ``name``, its parameters within ``tol`` of the truth, the held-out error halved
     or within 1.5x the noise floor (the true model's held-out error)."""
@@ -393,7 +408,7 @@ def test_only_damping_leaves_have_a_neutral_value_to_drop():
 
 
 @pytest.mark.slow  # about 110 s; the default suite keeps the neutral values it relies on (above) and notebook 04's run
-def test_backward_elimination_drops_the_fudge_damping_a_physical_drag_replaces(db):
+def test_backward_elimination_drops_the_fudge_damping_a_physical_drag_replaces(db, proof_record):
     """Truth: viscous surge drag (C_d 2.0) and no quadratic damping.  The base fit's quadratic damping stands in for
     the drag; once the drag is added the damping is tested, found unneeded (the held-out error falls without it)
     and dropped, and the drag coefficient fitted without it is the truth within 15 %.  The drag is the only
@@ -404,6 +419,8 @@ def test_backward_elimination_drops_the_fudge_damping_a_physical_drag_replaces(d
     hidden = {"drag_surge": {"drag_coefficient": 2.0}}
     tr, ho = scenario(hidden, db, seed=6, params={"damping.quadratic.surge": 0.0})
     result = discover(tr, ho, candidates=("drag_surge",), db=db, max_steps=1)
+    proof_record("backward_elimination", hidden="drag_surge C_d 2.0, no damping; base fits one quadratic damping",
+                 **_found(result, hidden))
     assert result.effects == ["drag_surge"], [(s.effect, s.heldout_error) for s in result.ranking]
     assert result.dropped == ["damping.quadratic.surge"], [e.to_dict() for e in result.eliminations]
     drop = result.eliminations[0]
@@ -433,23 +450,27 @@ HIDDEN = {
 
 @pytest.mark.slow
 @pytest.mark.parametrize("name", list(HIDDEN))
-def test_each_hidden_effect_is_named_first(db, name):
+def test_each_hidden_effect_is_named_first(db, name, proof_record):
     from fpvjax.discover import discover
 
     tr, ho = scenario({name: HIDDEN[name]}, db, seed=2)
     result = discover(tr, ho, candidates=CANDIDATES, db=db)
+    proof_record(f"single.{name}", hidden=f"{name} {HIDDEN[name]}", **_found(result, {name: HIDDEN[name]}),
+                 true_model=noise_floor(result, {name: HIDDEN[name]}))
     step, before, after, floor = _check_found(result, name, HIDDEN[name])
     print(f"{name}: {step['parameters']}; held-out {before:.4g} -> {after:.4g} (true model {floor:.4g}); "
           f"later steps {result.effects[1:]}")
 
 
 @pytest.mark.slow
-def test_two_hidden_effects_are_both_found(db):
+def test_two_hidden_effects_are_both_found(db, proof_record):
     from fpvjax.discover import discover
 
     hidden = {"drag_surge": HIDDEN["drag_surge"], "cubic_mooring": HIDDEN["cubic_mooring"]}
     tr, ho = scenario(hidden, db, seed=3)
     result = discover(tr, ho, candidates=CANDIDATES, db=db)
+    proof_record("two_effects", hidden="drag_surge C_d 2.0 and cubic_mooring 1e4 N/m^3", **_found(result, hidden),
+                 true_model=noise_floor(result, hidden))
     assert set(result.effects[:2]) == set(hidden), result.effects
     values = result.final["parameters"]
     for name, params in hidden.items():
@@ -461,7 +482,7 @@ def test_two_hidden_effects_are_both_found(db):
 
 
 @pytest.mark.slow
-def test_no_false_discovery_in_ten_noise_seeds(db):
+def test_no_false_discovery_in_ten_noise_seeds(db, proof_record):
     from fpvjax.discover import discover
 
     false = []
@@ -469,6 +490,7 @@ def test_no_false_discovery_in_ten_noise_seeds(db):
         tr, ho = scenario({}, db, seed=100 + seed, train=TRAIN[:1])
         result = discover(tr, ho, candidates=CANDIDATES, db=db)
         false += result.effects
+    proof_record("ten_seeds", hidden="nothing (10 noise seeds, one training case)", effects=false, seeds=10)
     assert len(false) <= 1, false
     print(f"false discoveries in 10 seeds: {false}")
 
@@ -490,12 +512,17 @@ class SumFrequencySurge:
 
 
 @pytest.mark.slow
-def test_effect_outside_the_library_is_not_claimed_and_the_learned_correction_helps(db):
+def test_effect_outside_the_library_is_not_claimed_and_the_learned_correction_helps(db, proof_record):
     from fpvjax.discover import discover
 
     extra = SumFrequencySurge.make(0.3)
     tr, ho = scenario({}, db, seed=4, train=TRAIN[1:], extra=extra)
     result = discover(tr, ho, candidates=CANDIDATES, db=db, learned=True)
+    learned = result.learned or {}
+    proof_record("outside_library", hidden="a sum-frequency surge force (not in the library)", effects=result.effects,
+                 heldout_before=learned.get("heldout_error_before"), heldout_after=learned.get("heldout_error_after"),
+                 library_r2=learned.get("library_r2"), full_r2=learned.get("full_r2"), named=learned.get("named"),
+                 summary=learned.get("summary"), stopped=learned.get("stopped"))
     assert result.steps == [], result.effects  # no library effect claimed
     sig = result.signature_before["per_family"]
     assert max(f["bands"].get("2f", 0.0) for f in sig.values()) > 0.5  # the residual is at twice the wave frequency
@@ -507,7 +534,7 @@ def test_effect_outside_the_library_is_not_claimed_and_the_learned_correction_he
 
 
 @pytest.mark.slow
-def test_reference_study_one_physical_model_beats_per_case_damping(db):
+def test_reference_study_one_physical_model_beats_per_case_damping(db, proof_record):
     """Truth: viscous (Morison) surge drag and pulley friction, no fudge damping; the base model has one quadratic
     surge damping.  Both effects are named, the damping is dropped once the drag stands in its place (backward
     elimination), both are recovered within 15 %, the held-out error is within 1.5x the noise floor, and per-case
@@ -523,6 +550,8 @@ def test_reference_study_one_physical_model_beats_per_case_damping(db):
     problem = DiscoveryProblem(train, holdout, candidates=CANDIDATES, db=db)
     result = discover(None, problem=problem)
     baseline = per_case_baseline(problem)
+    proof_record("reference_study", hidden="drag_surge C_d 2.0 + pulley_friction 1.5 mN, no damping (train WR1/WR4/WR7, "
+                 "hold out WR3/WR6/WR9)", **_found(result, hidden), per_case_damping=baseline["error"])
     assert set(hidden) <= set(result.effects), result.effects
     assert result.dropped == ["damping.quadratic.surge"], [e.to_dict() for e in result.eliminations]
     values = result.final["parameters"]

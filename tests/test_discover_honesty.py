@@ -88,6 +88,37 @@ def test_noise_floor_from_third_differences_recovers_the_noise():
     assert gap_closed(0.486, 0.460, 0.05) == pytest.approx(0.026 / 0.436)  # the issue's rope_slack step: 6 % of the gap
 
 
+
+def test_noise_floor_is_tightened_by_a_residual_that_has_lost_the_ringing():
+    """A rope tension that rings at 20 Hz after every snatch (sampled at 50 Hz: the third differences pass it almost
+    whole) leaks into the record's estimate, several times the 5 % noise; the residual of a model that reproduces
+    the ringing is the noise alone and brings the floor back to it; a model that misses the ringing leaves the
+    record's estimate (the smaller of two upper bounds is kept)."""
+    from types import SimpleNamespace
+
+    from fpvjax.discover._admissible import noise_floor
+
+    rng = np.random.default_rng(3)
+    t = np.arange(1500) / 50.0
+    ring = np.zeros_like(t)
+    for t0 in np.arange(0.3, 30.0, 1.0):  # one snatch per 1 s wave, ringing for 0.6 s
+        on = (t >= t0) & (t < t0 + 0.6)
+        ring[on] = 0.3 * np.exp(-(t[on] - t0) / 0.3) * np.sin(2 * np.pi * 20.0 * (t[on] - t0))
+    clean = np.sin(2 * np.pi * t) + ring
+    noise = rng.normal(0, 0.05, t.size)
+    a = np.full((1, t.size), 2.0)
+    kern = SimpleNamespace(streams=[[0]], a=[a], y=[(clean + noise)[None, :]], channels=["rope1_tension"])
+    problem = SimpleNamespace(holdout_runs=[0], train_runs=[], kernels=[kern], labels=["WR3"],
+                              preps=[SimpleNamespace(scale={"rope1_tension": 1.0})])
+    exact = float(np.sqrt(np.sum(a**2)) * 0.05)
+    record = noise_floor(problem)
+    assert record["error"] > 2.0 * exact and record["tightened"] == []
+    good = noise_floor(problem, residuals={0: (a * -noise).ravel()})  # a model that reproduces the ringing
+    assert good["error"] == pytest.approx(exact, rel=0.06) and good["tightened"] == ["WR3:rope1_tension"]
+    assert good["per_channel"]["WR3:rope1_tension"] == pytest.approx(0.05, rel=0.06)
+    missing = noise_floor(problem, residuals={0: (a * -(noise + ring)).ravel()})  # a model without it
+    assert missing["error"] <= record["error"] and missing["error"] > 2.0 * exact
+
 class _Linear:
     """A toy discovery problem: residuals r = A x - b (one run), candidate entry 1 with scale 0.5."""
 

@@ -24,6 +24,12 @@ cannot support.  Four checks, each a number in the report:
   sampled at :math:`f_s` leaks :math:`(2\sin \pi f/f_s)^6` of its variance, 4e-6 for a 1 Hz
   wave at 50 Hz), with samples beyond 6 robust deviations (a snatch transient) left out;
   then weighted as the residual is, :math:`\mathrm{floor}^2 = \sum a^2 \hat\sigma^2`.
+  A record whose signal itself has content near the sampling rate (a rope tension ringing
+  after every snatch) leaks much more: measured 2-9 times the sensor noise on the tension
+  channels of a drag-damped WR3.  So the floor is tightened with the same estimate taken on
+  the current model's held-out residual, channel by channel, whenever the model changes
+  (both are upper bounds; the smaller is kept): a model that reproduces the ringing removes
+  it from its residual, and at the true model the residual is the noise itself.
 """
 
 from __future__ import annotations
@@ -181,17 +187,26 @@ def difference_noise(y, order: int = 3) -> float:
     return math.sqrt(float(np.mean(d**2)) / norm)
 
 
-def noise_floor(problem, runs=None) -> dict:
+def noise_floor(problem, runs=None, residuals=None) -> dict:
     """The held-out error a perfect model would leave on ``runs`` (default the held-out runs; module doc).
 
-    Returns ``{"error": floor of the normalised RMS error, "per_channel": {"run:channel": sigma / spread}}``.
+    ``residuals`` ({run: residual vector}, e.g. a held-out evaluation's): each channel's noise is then also estimated
+    from the third differences of the model's residual there, and the smaller of the two estimates is kept.  Both
+    are upper bounds (noise plus the part of a signal's high-frequency content the differences let through); a
+    model that reproduces the content, e.g. a rope tension's ringing after each snatch, removes it from its residual.
+
+    Returns ``{"error": floor of the normalised RMS error, "per_channel": {"run:channel": sigma / spread},
+    "tightened": channels where the residual's estimate was the smaller}``.
     """
     runs = (problem.holdout_runs or problem.train_runs) if runs is None else list(runs)
-    total, per = 0.0, {}
+    total, per, tightened = 0.0, {}, []
     for k in runs:
         kern = problem.kernels[k]
+        res, row0 = (None if residuals is None or k not in residuals else np.asarray(residuals[k])), 0
         for s, idx in enumerate(kern.streams):
             a, y = np.asarray(kern.a[s]), np.asarray(kern.y[s])
+            rows = res[row0: row0 + a.size].reshape(a.shape) if res is not None else None
+            row0 += a.size
             for row, c in enumerate(idx):
                 good = a[row] > 0
                 if good.sum() < 16:
@@ -199,10 +214,15 @@ def noise_floor(problem, runs=None) -> dict:
                 sigma = difference_noise(y[row][good])
                 if not math.isfinite(sigma):
                     continue
-                total += float(np.sum(a[row][good] ** 2)) * sigma**2
                 name = kern.channels[c]
+                if rows is not None:  # the residual is a (model - data): back to the record's units
+                    from_residual = difference_noise(rows[row][good] / a[row][good])
+                    if math.isfinite(from_residual) and from_residual < sigma:
+                        sigma = from_residual
+                        tightened.append(f"{problem.labels[k]}:{name}")
+                total += float(np.sum(a[row][good] ** 2)) * sigma**2
                 per[f"{problem.labels[k]}:{name}"] = sigma / problem.preps[k].scale[name]
-    return {"error": math.sqrt(total), "per_channel": per}
+    return {"error": math.sqrt(total), "per_channel": per, "tightened": tightened}
 
 
 def gap_closed(before: float, after: float, floor: float) -> float:

@@ -28,7 +28,10 @@ Training: Adam (optax) behind gradient-norm clipping on the loss normalised by i
 starting value, reverse-mode gradients through diffrax (checkpointed adjoint); the last
 ``validation`` fraction of every training record is held back and training stops when its
 loss has not improved for ``patience`` steps, keeping the best weights on it; a step that
-is not finite returns to the best weights at half the learning rate.  Base parameters and
+is not finite, or whose training loss exceeds :data:`DIVERGED` times the lowest so far (a
+learned force that drives the simulation off: 0.09 -> 118 in three steps at the default
+rate on a sum-frequency truth), returns to the best weights at half the learning rate with
+its patience renewed.  Base parameters and
 time offsets stay at the current fit.  What it learned is then named by
 :func:`fpvjax.discover._regress.name_force`.
 """
@@ -223,6 +226,10 @@ class LearnedResult:
                 "named": self.named, "summary": self.summary, "stopped": self.stopped}
 
 
+#: A training loss this many times the lowest so far is a diverging step (module doc).
+DIVERGED = 10.0
+
+
 def _train(problem, current, learned, *, steps, learning_rate, clip, ridge, validation, patience, progress):
     """Adam behind clipping, early-stopped on the held-back end of every training record (module doc)."""
     import optax
@@ -254,14 +261,15 @@ def _train(problem, current, learned, *, steps, learning_rate, clip, ridge, vali
             total = math.nan
         finite = math.isfinite(total) and math.isfinite(val) and all(
             bool(jnp.all(jnp.isfinite(x))) for x in jax.tree.leaves(grads))
-        if not finite:
+        diverged = finite and bool(history) and total > DIVERGED * min(history)
+        if not finite or diverged:
             if learning_rate < 1e-5 or not math.isfinite(best):
-                stopped = "not finite at the smallest learning rate"
+                stopped = f"{'not finite' if not finite else 'diverging'} at the smallest learning rate"
                 break
             learning_rate *= 0.5
-            LOG.info("learned correction: step %d not finite; back to the best weights, learning rate %.3g", it,
-                     learning_rate)
-            params, opt = best_params, make(learning_rate)
+            LOG.info("learned correction: step %d %s; back to the best weights, learning rate %.3g", it,
+                     "not finite" if not finite else f"diverging (training loss {total:.3g})", learning_rate)
+            params, opt, since = best_params, make(learning_rate), 0
             state = opt.init(params)
             continue
         history.append(total)

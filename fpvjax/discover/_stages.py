@@ -23,7 +23,7 @@ import numpy as np
 
 from ..sim import SimulationError
 from ._admissible import BoundedView, candidate_bounds, consistency, gap_closed, noise_floor, start_inside, verdict
-from ._eliminate import eliminate
+from ._eliminate import Drop, eliminate, neutral_value
 from ._fit import fit, fit_on, heldout, information
 from ._locate import describe, signature
 
@@ -77,6 +77,7 @@ class Trial:
     held: object
     err: float
     checks: dict = field(default_factory=dict)
+    drops: list = field(default_factory=list)
 
 
 def param_table(problem, f, names) -> dict:
@@ -84,7 +85,8 @@ def param_table(problem, f, names) -> dict:
     return {n: {"value": f.values[n], "std_error": f.std_errors.get(n), "unit": units[n]} for n in names}
 
 
-def signature_of(problem, f, held) -> dict:
+def residuals_by_run(problem, f, held) -> dict:
+    """{run: residual vector} of the training runs (split from the fit's) and the held-out runs."""
     res, row = {}, 0
     for k in problem.train_runs:
         n = problem.block_id[k].size
@@ -92,7 +94,17 @@ def signature_of(problem, f, held) -> dict:
         row += n
     if held is not None:
         res.update(held.residuals)
-    return signature(problem, res)
+    return res
+
+
+def signature_of(problem, f, held) -> dict:
+    return signature(problem, residuals_by_run(problem, f, held))
+
+
+def floor_of(problem, f, held, floor: float = math.inf) -> float:
+    """The noise floor tightened with the model's residuals (:func:`~._admissible.noise_floor`), never above
+    ``floor`` (each estimate is an upper bound)."""
+    return min(floor, noise_floor(problem, residuals=residuals_by_run(problem, f, held))["error"])
 
 
 def compare(problem, *, base_iterations: int, refine_iterations: int, progress: bool = False) -> State:
@@ -104,7 +116,7 @@ def compare(problem, *, base_iterations: int, refine_iterations: int, progress: 
     current = fit_on(problem, current, refine_iterations, progress)
     held = heldout(problem, current.x) if problem.holdout_runs else None
     err = held.error if held is not None else current.error
-    floor = noise_floor(problem)["error"]
+    floor = floor_of(problem, current, held)
     sig = signature_of(problem, current, held)
     LOG.info("base: training error %.4g, held-out error %.4g (noise floor %.4g); residual %s", current.error, err, floor,
              describe(sig))
@@ -224,10 +236,60 @@ def fit_candidate(problem, state, cand: Score, iterations: int, progress: bool =
     return extra, refined
 
 
+#: A base fudge term (a ``damping.*`` leaf) that a candidate's fit drives below this fraction of its value before
+#: the candidate was added is tried pinned at zero within the candidate's trial (:func:`replace_fudge`).
+REPLACE_FRACTION = 0.5
+
+
+def replace_fudge(problem, state: State, effect: str, extra, refined, held, err: float, iterations: int,
+                  progress: bool = False):
+    """Stage 4's swap: the candidate fitted in place of a fudge term it makes unneeded.
+
+    A fudge damping is nearly collinear with a physical dissipation.  When the candidate is the physics the damping
+    stood in for, the joint fit drives the damping towards zero, and on its log scale zero is an endless valley: the
+    fit stops at its iteration limit part way down (0.14 -> 0.023 in six iterations for a hidden surge drag), with
+    the candidate's value and its standard error taken on the valley's side.  Judged there (range, significance,
+    consistency across runs), the right effect can be refused for a fit that never finished.  So each fudge term the
+    trial drives below :data:`REPLACE_FRACTION` of its current value is pinned at zero and the trial refitted
+    without it; the swap is kept on the backward elimination's rule (the held-out error does not rise; without
+    held-out runs, the training BIC falls).  Returns (fit, held-out, error, [Drop, ...] of the swaps kept).
+    """
+    drops = []
+    bounded = state.bounded + list(extra)
+    for name in problem.base_fit:
+        i = problem.names.index(name)
+        u0 = neutral_value(problem.params[i])
+        if u0 is None or i not in refined.active:
+            continue
+        before = float(problem.params[i].to_physical(state.current.x[i]))
+        value = float(problem.params[i].to_physical(refined.x[i]))
+        if not abs(value) < REPLACE_FRACTION * abs(before):
+            continue
+        x = refined.x.copy()
+        x[i] = u0
+        active = [j for j in refined.active if j != i]
+        try:
+            swapped = fit_on_bounded(problem, bounded_fit(problem, active, x, bounded, iterations, progress), bounded,
+                                     iterations, progress)
+            held_new = heldout(problem, swapped.x) if held is not None else None
+        except SimulationError:
+            continue
+        err_new = held_new.error if held_new is not None else swapped.error
+        d_bic = swapped.bic - refined.bic
+        keep = err_new <= err if held is not None else d_bic < 0
+        LOG.info("name: %s in place of %s (%.4g -> %.4g in its fit): held-out %.4g -> %.4g, dBIC %.4g; %s", effect,
+                 name, before, value, err, err_new, d_bic, "swapped" if keep else "kept")
+        if keep:  # a swap refused here is tested again by the backward elimination once the candidate is accepted
+            drops.append(Drop(name, effect, value, err, err_new, d_bic, True))
+            refined, held, err = swapped, held_new, err_new
+    return refined, held, err, drops
+
+
 def refine(problem, state: State, ranking, *, n_refine: int, refine_band: float, iterations: int,
-           progress: bool = False) -> list[Trial]:
+           progress: bool = False, backward: bool = True) -> list[Trial]:
     """Stage 4: full bounded fits of the leading candidates (the ``n_refine`` best and all within ``refine_band``
-    of the best's predicted error), each judged by its actual held-out error."""
+    of the best's predicted error), each judged by its actual held-out error; with ``backward``, each fudge term a
+    candidate drives towards zero is tried pinned at zero in its trial (:func:`replace_fudge`)."""
     score = (lambda c: c.heldout_error) if state.held is not None else (lambda c: c.training_error)
     best = score(ranking[0])
     leaders = [c for i, c in enumerate(ranking) if i < max(1, n_refine) or score(c) <= best * (1 + refine_band)]
@@ -240,9 +302,13 @@ def refine(problem, state: State, ranking, *, n_refine: int, refine_band: float,
             LOG.info("name: %s cannot be fitted (the simulation fails); skipped", cand.effect)
             continue
         err = held.error if held is not None else refined.error
+        drops = []
+        if backward:
+            refined, held, err, drops = replace_fudge(problem, state, cand.effect, extra, refined, held, err,
+                                                      iterations, progress)
         cand.refitted_heldout_error = err
         LOG.info("name: %s fitted: held-out error %.4g, dBIC %.4g", cand.effect, err, refined.bic - state.current.bic)
-        trials.append(Trial(cand, extra, refined, held, err))
+        trials.append(Trial(cand, extra, refined, held, err, drops=drops))
     return sorted(trials, key=lambda t: t.err)
 
 
@@ -287,11 +353,56 @@ def check_trial(problem, state: State, trial: Trial, *, min_gain: float, min_gap
             cons = consistency(per_run_values(problem, trial, iterations))
             checks["consistency"] = cons
             if cons["p_value"] < consistency_alpha:
-                reason = (f"inconsistent across training runs (chi2 {cons['chi2']:.3g} on {cons['dof']} dof, "
-                          f"p = {cons['p_value']:.2g} < {consistency_alpha:g})")
+                why = (f"inconsistent across training runs (chi2 {cons['chi2']:.3g} on {cons['dof']} dof, "
+                       f"p = {cons['p_value']:.2g} < {consistency_alpha:g})")
+                if trial.err > DEFER_CONSISTENCY * state.floor:
+                    checks["consistency_deferred"] = why
+                else:
+                    reason = why
     checks["accepted"] = not reason
-    checks["reason"] = reason or "supported: inside its range, significant, consistent, closes the gap"
+    checks["reason"] = reason or ("supported: inside its range, significant, closes the gap; " + (
+        f"{checks['consistency_deferred']} while the held-out error is still {trial.err / state.floor:.1f}x the noise "
+        "floor, so rechecked with the final model" if "consistency_deferred" in checks else "consistent"))
     return checks
+
+
+#: A trial whose held-out error is still above this many noise floors leaves a model error that can pull the
+#: candidate's value differently on every run (a second missing effect does: a hidden friction made a hidden drag's
+#: per-run coefficients disagree at chi2 278 on 2 dof); its consistency is rechecked once the model is complete
+#: (:func:`recheck`) instead of refusing it now.
+DEFER_CONSISTENCY = 2.0
+
+
+def recheck(problem, state: State, steps: list, alpha: float, iterations: int, progress: bool = False):
+    """After the forward selection: each effect added with its consistency deferred is fitted on each training run
+    again, with every other effect found in the model; one still inconsistent is withdrawn (its parameters pinned at
+    their neutral values, the rest refitted).  Returns (state, [(step, consistency), ...] withdrawn)."""
+    withdrawn = []
+    for step in reversed(list(steps)):
+        checks = step.checks.get(step.effect, {})
+        if "consistency_deferred" not in checks:
+            continue
+        extra = list(problem.candidate_index[step.effect])
+        final = Trial(Score(step.effect, {}, 0.0, 0.0, 0.0), extra, state.current, state.held, state.err)
+        cons = consistency(per_run_values(problem, final, iterations))
+        checks["consistency_final"] = cons
+        LOG.info("recheck: %s across training runs with the final model: chi2 %.3g on %d dof, p = %.2g", step.effect,
+                 cons["chi2"], cons["dof"], cons["p_value"])
+        if cons["p_value"] >= alpha:
+            continue
+        x = state.current.x.copy()
+        x[extra] = 0.0  # every candidate parameter is neutral at 0 in the problem's coordinates
+        active = [i for i in state.current.active if i not in extra]
+        bounded = [i for i in state.bounded if i not in extra]
+        f = fit_on_bounded(problem, bounded_fit(problem, active, x, bounded, iterations, progress), bounded, iterations,
+                           progress)
+        held = heldout(problem, f.x) if state.held is not None else None
+        err = held.error if held is not None else f.error
+        LOG.info("withdraw: %s (still inconsistent across training runs; held-out %.4g -> %.4g without it)",
+                 step.effect, state.err, err)
+        state = State(f, held, err, signature_of(problem, f, held), floor_of(problem, f, held, state.floor), bounded)
+        withdrawn.append((step, cons))
+    return state, withdrawn
 
 
 def judge(problem, state: State, trials: list[Trial], **options) -> Trial | None:
@@ -309,7 +420,7 @@ def accept(problem, state: State, trial: Trial, *, backward: bool, iterations: i
     """Stage 6: make the trial the current model, drop the fudge terms it replaces, fit on.  Returns (state, drops)."""
     current, held, err = trial.fit, trial.held, trial.err
     bounded = state.bounded + trial.extra
-    drops = []
+    drops = list(trial.drops)  # the fudge terms the trial already replaced (refine's swap)
     if backward:
         def refit(active, x):
             f = bounded_fit(problem, active, x, bounded, iterations, progress)
@@ -318,10 +429,12 @@ def accept(problem, state: State, trial: Trial, *, backward: bool, iterations: i
             # of that it is fitted on, since a drag taking a fudge damping's place needs more than one round.
             return f if f.loss > 10.0 * current.loss else fit_on_bounded(problem, f, bounded, iterations, progress)
 
-        current, held, err, drops = eliminate(problem, current, held, err, trial.score.effect, refit=refit)
+        current, held, err, more = eliminate(problem, current, held, err, trial.score.effect, refit=refit)
+        drops += more
     polished = fit_on_bounded(problem, current, bounded, iterations, progress)
     if polished is not current:
         current = polished
         held = heldout(problem, current.x) if held is not None else None
         err = held.error if held is not None else current.error
-    return State(current, held, err, signature_of(problem, current, held), state.floor, bounded), drops
+    return (State(current, held, err, signature_of(problem, current, held), floor_of(problem, current, held, state.floor),
+                  bounded), drops)

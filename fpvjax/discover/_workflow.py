@@ -30,7 +30,11 @@ The stages are functions of :mod:`._stages`; :func:`discover` runs them in order
    (10: "very strong" evidence, Kass & Raftery 1995); the held-out error must close at least
    ``min_gap_closed`` (25 %) of the gap between the current held-out error and the noise
    floor; and the candidate fitted on each training run alone must give values that agree
-   within their standard errors (chi-square, ``consistency_alpha``).  The fraction closed is
+   within their standard errors (chi-square, ``consistency_alpha``).  While the trial's held-out
+   error is still above ``DEFER_CONSISTENCY`` (2) noise floors, a second missing effect can pull
+   the candidate's value differently on every run, so a failed consistency check is deferred
+   rather than final: the effect is rechecked with the final model after the forward selection
+   (:func:`~._stages.recheck`) and withdrawn if it still disagrees.  The fraction closed is
    reported for every step.  The held-out gain guards against the BIC's optimism when
    residuals are correlated (a missing effect leaves structure, so the white-noise
    likelihood overstates the evidence for anything that soaks up part of it).
@@ -55,7 +59,7 @@ from dataclasses import dataclass, field
 from ._fit import fit
 from ._locate import describe
 from ._problem import DiscoveryProblem
-from ._stages import Score, State, accept, compare, judge, param_table, refine, screen
+from ._stages import Score, State, accept, compare, judge, param_table, recheck, refine, screen
 
 __all__ = ["Score", "Step", "DiscoveryResult", "discover", "per_case_baseline"]
 
@@ -111,6 +115,7 @@ class DiscoveryResult:
     heldouts: list = field(default_factory=list, repr=False)
     learned: dict | None = None
     eliminations: list = field(default_factory=list)
+    withdrawn: list = field(default_factory=list)
 
     @property
     def dropped(self) -> list[str]:
@@ -126,6 +131,7 @@ class DiscoveryResult:
                "ranking": [s.to_dict() for s in self.ranking], "base": self.base,
                "rejected": self.rejected.to_dict() if self.rejected else None,
                "eliminations": [e.to_dict() for e in self.eliminations], "dropped": self.dropped,
+               "withdrawn": [s.to_dict() for s in self.withdrawn],
                "signature_before": _jsonable(self.signature_before), "signature_after": _jsonable(self.signature_after),
                "simulations": {"jacobians": self.problem.n_jacobian, "tangents_per_jacobian": self.problem.n_params}}
         if self.learned is not None:
@@ -250,7 +256,7 @@ def discover(train, holdout=(), *, candidates=None, fit_parameters=("damping.qua
                                  f"{100 * min_gap_closed:.0f} % of the gap to the noise floor")
             break
         trials = refine(problem, state, ranking, n_refine=n_refine, refine_band=refine_band,
-                        iterations=refine_iterations, progress=progress)
+                        iterations=refine_iterations, progress=progress, backward=backward)
         if not trials:
             rejected = _rejected(best, state, ranking, "no leading candidate could be fitted (the simulation fails at "
                                  "its parameters)")
@@ -272,7 +278,17 @@ def discover(train, holdout=(), *, candidates=None, fit_parameters=("damping.qua
         fits.append(state.current)
         helds.append(state.held)
         remaining.remove(chosen.score.effect)
+    state, withdrawn = recheck(problem, state, steps, consistency_alpha, refine_iterations, progress)
+    for step, cons in withdrawn:
+        steps.remove(step)
+        step.accepted = False
+        step.explained = (f"withdrawn: inconsistent across training runs with the final model (chi2 {cons['chi2']:.3g} "
+                          f"on {cons['dof']} dof, p = {cons['p_value']:.2g})")
+    if withdrawn:
+        fits.append(state.current)
+        helds.append(state.held)
     result = _result(problem, state, steps, rejected, base, first_ranking, sig0, fits, helds, drops)
+    result.withdrawn = [step for step, _ in withdrawn]
     if learned and not state.sig["whiteness"]["white"]:
         from ._learned import learned_correction
 
