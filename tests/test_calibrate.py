@@ -119,6 +119,11 @@ def test_degraded_run_recovers_within_10_percent_and_3_standard_errors(noisy_fit
     assert 0.0005 < result.loss_final < 0.0035
     c = result.correlation
     assert np.allclose(c, c.T) and np.allclose(np.diag(c), 1.0)
+    # the load cell's 0.1 mN steps are coarser than the noise on the small rope tensions: those channels are fitted
+    # against their expected recorded values, each with the noise it was estimated to have under the rounding
+    modelled = [q for q in result.uncertainty["quantised_channels"] if q["modelled"]]
+    assert modelled and all(q["step"] == pytest.approx(DEFAULT_TENSION_RESOLUTION) for q in modelled)
+    assert all(0.0 < q["noise_steps"] < 1.0 for q in modelled)
 
 
 def test_fit_from_the_start_reaches_the_fit_from_the_truth(noisy_run, noisy_fit):

@@ -313,7 +313,66 @@ def damping_study(results: Path) -> str:
         "damping", "`cases.*.values_N_per_mm_s2`, `channels.*.amplitude`, `snatch_events_total`")
 
 
+def _sig(x: float) -> str:
+    return f"{x:.4g}"
+
+
+#: Row order of the discovery proofs' table (the keys ``tests/test_discover.py`` records under).
+PROOF_ORDER = ("single.pulley_friction", "single.drag_surge", "single.cubic_mooring", "single.rope_slack",
+               "single.wave_height", "single.absorption", "two_effects", "ten_seeds", "outside_library",
+               "backward_elimination", "reference_study")
+
+
+def discovery_proofs(results: Path) -> str:
+    """The slow discovery proofs (``tests/test_discover.py -m slow``) as they last ran, with their outcome."""
+    proofs = _load(results, "discovery_proofs")["proofs"]
+    rows = []
+    for key in [k for k in PROOF_ORDER if k in proofs] + sorted(set(proofs) - set(PROOF_ORDER)):
+        r = proofs[key]
+        added = ", then ".join(r.get("effects") or []) or "nothing"
+        if r.get("dropped"):
+            added += f" (dropped {', '.join(r['dropped'])})"
+        fitted = "; ".join(f"{n} {_sig(f['value'])} ± {f['std_error']:.2g} (truth {_sig(f['truth'])})"
+                           for n, f in r.get("fitted", {}).items() if f.get("value") is not None) or "-"
+        if key == "outside_library" and r.get("heldout_after") is not None:
+            fitted = (f"learned correction, library R^2 {r['library_r2']:.2f}, generic terms R^2 {r['full_r2']:.2f}"
+                      f"{'' if r.get('named') is None else ', named ' + str(r['named'])}")
+        held = "-"
+        if r.get("heldout_before") is not None:
+            held = f"{_sig(r['heldout_before'])} -> {_sig(r['heldout_after'])}"
+            if r.get("true_model") is not None:
+                held += f" (true model {_sig(r['true_model'])})"
+            if r.get("per_case_damping") is not None:
+                held += f"; per-case damping oracle {_sig(r['per_case_damping'])}"
+        outcome = "passed" if r["outcome"] == "passed" else f"**{r['outcome']}**"
+        rows.append([r["hidden"], added, fitted, held, outcome, f"{r['seconds']:.0f} s"])
+    return _table(["hidden in the truth", "added (in order)", "recovered (± std error)",
+                   "held-out error before -> after", "proof", "time"], rows) + (
+        "\n\n<small>Generated from `benchmarks/results/discovery_proofs.json` (`proofs.*`), which "
+        "`FPVJAX_PROOF_RECORD=benchmarks/results/discovery_proofs.json python -m pytest -m slow -n 0 "
+        "tests/test_discover.py` rewrites.</small>\n")
+
+
+def calibration_coverage(results: Path) -> str:
+    """How often the truth lies within 1 and 2 standard errors of the fit (``calibrate/coverage.py``)."""
+    data = _load(results, "calibration_coverage")
+    rows = []
+    for s in data["sets"]:
+        rms = ", ".join(f"{k.split('.')[-2]} {v['rms_z']:.2f}" for k, v in s["per_parameter"].items())
+        inside = "inside" if s["inside_bands"] else "**outside**"
+        rows.append([s["set"], ", ".join(s["cases"]), f"{s['duration_s']:g} s", f"{s['seeds']} x {len(s['fit'])}",
+                     f"{100 * s['within_1se']:.0f} % ({100 * s['band_1se'][0]:.0f}-{100 * s['band_1se'][1]:.0f} %)",
+                     f"{100 * s['within_2se']:.0f} % ({100 * s['band_2se'][0]:.0f}-{100 * s['band_2se'][1]:.0f} %)",
+                     inside, rms, f"{s['wall_s'] / 60:.0f} min"])
+    return _table(["set", "runs", "record", "seeds x parameters", "within 1 SE (95 % band)", "within 2 SE (95 % band)",
+                   "coverage", "rms z per parameter", "time"], rows) + (
+        "\n\n<small>Generated from `benchmarks/results/calibration_coverage.json` (`sets.*`); rerun "
+        "`python calibrate/coverage.py --set wr3 --duration 30` and `python calibrate/coverage.py --set demo`.</small>\n")
+
+
 TABLES = {
+    "discovery_proofs": discovery_proofs,
+    "calibration_coverage": calibration_coverage,
     "rope_stiffness_study": rope_stiffness_study,
     "damping_study": damping_study,
     "mesh_convergence": mesh_convergence,

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
 import time
@@ -26,7 +27,7 @@ _OPTIONS = {
 
 
 def calibrate(runs, fit, *, method: str = "lm", progress: bool = False, measure_cost: bool = True,
-              problem: CalibrationProblem | None = None, **kwargs) -> CalibrationResult:
+              problem: CalibrationProblem | None = None, rounding: bool = True, **kwargs) -> CalibrationResult:
     """Fit the model leaves named in ``fit`` to ``runs``; everything else stays frozen.
 
     Args:
@@ -37,6 +38,10 @@ def calibrate(runs, fit, *, method: str = "lm", progress: bool = False, measure_
         measure_cost: time a Jacobian/gradient against a forward after the fit (one extra
             compile of the forward), so that ``n_simulations`` counts them at their measured cost.
         problem: a ready :class:`CalibrationProblem` (then the problem arguments are not used).
+        rounding: model the rounding of channels recorded in steps coarser than their noise (a load cell's
+            resolution; :mod:`fpvjax.fit._rounding`): after the fit, each such channel's noise under the rounding is
+            estimated and the fit continued against the expected recorded values (False: plain least squares on
+            the recorded values, biased on such channels by an amount a longer record does not shrink).
 
     Problem arguments (see :class:`CalibrationProblem`):
         array, model, db, mooring: the calibration model (default: the reference 3x2, quasi-static lines).
@@ -81,9 +86,28 @@ def calibrate(runs, fit, *, method: str = "lm", progress: bool = False, measure_
     elif kwargs:
         raise CalibrationError(f"problem= given together with problem arguments {sorted(kwargs)}: give one or the other.")
     outcome = optimise(problem, method, problem.x0, progress=progress, **options)
+    left = options.get("max_iterations", math.inf) - outcome.iterations  # one iteration budget for both stages
+    if rounding and outcome.predictions and not problem.rounding and left >= 1:
+        found = [f for f in problem.model_rounding(outcome.predictions) if f["modelled"]]
+        if found:
+            LOG.info("%d channel(s) recorded in steps coarser than their noise (e.g. %s: steps of %.3g, noise %.2f "
+                     "steps): fitting on against their expected recorded values", len(found), found[0]["channel"],
+                     found[0]["step"], found[0]["relative_noise"])
+            more = {**options, "max_iterations": int(left)} if "max_iterations" in options else options
+            outcome = _joined(outcome, optimise(problem, method, outcome.x, progress=progress, **more))
     if measure_cost:
         problem.measure_costs(outcome.x)
     return _result(problem, outcome, method, time.perf_counter() - t0)
+
+
+def _joined(first, second):
+    """One outcome of a fit continued from ``first``'s optimum (the path, counts and iterations of both)."""
+    shift = first.iterations
+    history = first.history + [{**h, "iteration": h["iteration"] + shift, **{k: h[k] + first.counts[k] for k in first.counts}}
+                               for h in second.history[1:]]
+    counts = {k: first.counts[k] + second.counts[k] for k in first.counts}
+    return dataclasses.replace(second, history=history, counts=counts, iterations=first.iterations + second.iterations,
+                               initial_predictions=first.initial_predictions, stalls=first.stalls + second.stalls)
 
 
 def _result(problem, outcome, method, wall) -> CalibrationResult:

@@ -10,7 +10,10 @@ correlated or non-Gaussian error a calibration meets and reports them with the r
   a rounding error of variance :math:`q^2/12`, white only when the signal moves by more than
   :math:`q` between samples; a channel whose rounding is at least ``QUANTISED_SHARE`` of its
   residual variance is listed with its step and share (its errors are correlated over the
-  samples the signal takes to cross a step, which the lag window then has to carry);
+  samples the signal takes to cross a step, which the lag window then has to carry); where
+  the noise under the rounding is below a step, the calibration compares the model with the
+  channel's expected recorded value (:mod:`fpvjax.fit._rounding`, ``calibrate(rounding=True)``,
+  the default) and the entry says so, with the noise it estimated;
 * **the simulation grid** - the simulation is interpolated onto the measured times (cubic
   convolution from ``grid_rate``), not the data resampled, so the data's noise is untouched;
   the interpolation error is a deterministic model error (:mod:`fpvjax.calibrate._residuals`:
@@ -20,6 +23,8 @@ correlated or non-Gaussian error a calibration meets and reports them with the r
 from __future__ import annotations
 
 import numpy as np
+
+from ..fit._rounding import DITHERED
 
 #: Share of a channel's residual variance above which its rounding (q^2/12) is reported.
 QUANTISED_SHARE = 0.05
@@ -53,6 +58,7 @@ def uncertainty_report(problem, predictions: dict, diagnostics: dict) -> tuple[d
         channels.append({"run": label, "channel": channel, "samples": b["n"], "lag1_correlation": round(b["rho"], 4),
                          "lag_window": b["lag"], "effective_samples": round(b["effective_n"], 1)})
     quantised, warnings = [], []
+    rounding = {(r["run"], r["channel"]): r for r in getattr(problem, "rounding", [])}
     for prep in problem.preps:
         for c in prep.channels:
             m = prep.mask[c]
@@ -62,11 +68,15 @@ def uncertainty_report(problem, predictions: dict, diagnostics: dict) -> tuple[d
             resid = predictions[prep.label][c][1][m] - prep.y[c][m]
             var = float(np.var(resid))
             share = (q * q / 12.0) / var if var > 0 else np.inf
-            if share >= QUANTISED_SHARE:
-                quantised.append({"run": prep.label, "channel": c, "step": q, "rounding_share": round(float(share), 4)})
-    if quantised:
-        worst = max(quantised, key=lambda x: x["rounding_share"])
-        warnings.append(f"{len(quantised)} channel(s) are quantised coarsely against their residuals (worst {worst['channel']} "
+            r = rounding.get((prep.label, c), {})
+            if share >= QUANTISED_SHARE or r.get("modelled"):
+                quantised.append({"run": prep.label, "channel": c, "step": q, "rounding_share": round(float(share), 4),
+                                  "modelled": bool(r.get("modelled")), "noise_steps": r.get("relative_noise")})
+    # a channel whose noise under the rounding is a step or more is dithered: its rounding is white noise
+    unmodelled = [x for x in quantised if not x["modelled"] and not (x["noise_steps"] or 0.0) >= DITHERED]
+    if unmodelled:
+        worst = max(unmodelled, key=lambda x: x["rounding_share"])
+        warnings.append(f"{len(unmodelled)} channel(s) are quantised coarsely against their residuals (worst {worst['channel']} "
                         f"of {worst['run']}: steps of {worst['step']:.3g}, {100 * worst['rounding_share']:.0f} % of its "
                         "residual variance); their rounding errors are correlated in time and carried by the lag window.")
     report = {

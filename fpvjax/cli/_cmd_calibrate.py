@@ -29,6 +29,9 @@ def register(sub):
                         "(lm, gauss-newton; default 0.1)")
     p.add_argument("--t-start", type=float, help="start of the fitted window [s] (default: the case's steady window)")
     p.add_argument("--no-time-offset", action="store_true", help="do not fit a time offset per run")
+    p.add_argument("--no-rounding-model", action="store_true",
+                   help="fit channels recorded in coarse steps (a load cell's resolution) by plain least squares on the "
+                        "recorded values instead of against their expected recorded values")
     p.add_argument("--array", help="array definition TOML (default: the reference 3x2)")
     p.add_argument("--cases", help="TOML file with extra [[case]] definitions")
     p.add_argument("--mooring", choices=MOORING_MODELS, default=DEFAULT_MOORING)
@@ -100,6 +103,7 @@ def run(args):
     result = calibrate(paths, args.fit, method=args.method, progress=not args.json, model=model, db=db, params=fixed,
                        initial=initial, bounds=bounds, channels=channels, weights=_weights(args.weight), loss=args.loss,
                        t_start=args.t_start, fit_time_offset=not args.no_time_offset, cases_file=args.cases,
+                       rounding=not args.no_rounding_model,
                        settings=solver_settings(args, args.mooring, base=CALIBRATION_SETTINGS), **options)
     out = result.to_dict()
     if report is not None:

@@ -35,6 +35,7 @@ import jax
 import jax.numpy as jnp
 
 from ..sim import SolverSettings, channels as simulate_channels
+from ._rounding import expected_rounding
 from ._transforms import ParameterMap
 
 
@@ -51,6 +52,9 @@ class RunKernel(eqx.Module):
         settings: solver settings (static).
         model_changes: (static) None, or a function applied to the model after the parameters are set
             (discovery's :func:`fpvjax.discover.apply_model_changes`).
+        round_step, round_noise: None, or per stream (C_s, 1) the step each channel is recorded in [SI] (0: not
+            rounded) and its noise under the rounding in steps (:mod:`._rounding`); the model is then compared with
+            the expected recorded value.
     """
 
     model: object
@@ -67,6 +71,8 @@ class RunKernel(eqx.Module):
     grid_dt: float = eqx.field(static=True)
     settings: SolverSettings = eqx.field(static=True)
     model_changes: object = eqx.field(static=True, default=None)
+    round_step: tuple | None = None
+    round_noise: tuple | None = None
 
 
 def catmull_rom(values, u):
@@ -105,8 +111,12 @@ def predict(sim, tau, kernel: RunKernel) -> tuple:
 
 
 def stream_residuals(pred, kernel: RunKernel) -> tuple:
-    """The weighted time residuals :math:`a (\\hat x - y)` per stream (C_s, n_s) of predictions ``pred``."""
-    return tuple(kernel.a[s] * (pred[s] - kernel.y[s]) for s in range(len(kernel.streams)))
+    """The weighted time residuals :math:`a (\\hat x - y)` per stream (C_s, n_s) of predictions ``pred``; a rounded
+    channel compares its expected recorded value (:func:`~._rounding.expected_rounding`) instead of :math:`\\hat x`."""
+    if kernel.round_step is None:
+        return tuple(kernel.a[s] * (pred[s] - kernel.y[s]) for s in range(len(kernel.streams)))
+    return tuple(kernel.a[s] * (expected_rounding(pred[s], kernel.round_step[s], kernel.round_noise[s]) - kernel.y[s])
+                 for s in range(len(kernel.streams)))
 
 
 def residual(sim, tau, kernel: RunKernel):
