@@ -147,8 +147,8 @@ def test_fit_from_the_start_reaches_the_fit_from_the_truth(noisy_run, noisy_fit)
 
 
 def test_block_bootstrap_agrees_with_the_sandwich_standard_errors(noisy_fit):
-    """The residual bootstrap (moving blocks of each record's lag window, linear refits from the optimum: one Jacobian
-    in all) against the Newey-West sandwich: 60 replicates estimate a standard error to about +-9 %."""
+    """The residual bootstrap (random signs on blocks of each record's lag window, linear refits from the optimum: one
+    Jacobian in all) against the Newey-West sandwich: 60 replicates estimate a standard error to about +-9 %."""
     from fpvjax.calibrate import bootstrap
 
     out = bootstrap(noisy_fit, 60, seed=1)

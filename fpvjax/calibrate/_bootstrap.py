@@ -1,9 +1,15 @@
 r"""A residual bootstrap of a finished calibration: refits on resampled noise, batched with ``vmap``.
 
 The fitted model's residuals :math:`\hat r` (weighted, one record per run and channel) are
-resampled in moving blocks of each record's lag window (Kunsch 1989; the blocks keep the
-residuals' time correlation, quantisation included), giving replicate data
-:math:`y^* = \hat x(\hat\theta) - e^*/a`.  Because the residual is linear in the data, a
+resampled by a block wild bootstrap (the dependent wild bootstrap of Shao 2010 with
+block-constant Rademacher multipliers): each record is cut into blocks of its lag window, at
+a random phase, and every block's residuals are multiplied by an independent random sign,
+:math:`e^*_i = w_{b(i)} \hat r_i`.  The blocks keep the residuals' time correlation, and
+every residual keeps its place in the record, so a residual whose size depends on where it
+is keeps that dependence: a channel fitted against its expected recorded value
+(:mod:`fpvjax.fit._rounding`) has residuals and Jacobian rows only near level crossings, and
+moving blocks (Kunsch 1989), which carry residuals to other places, read 0.6 of the
+sandwich's standard error there.  Replicate data are :math:`y^* = \hat x(\hat\theta) - e^*/a`.  Because the residual is linear in the data, a
 replicate's residual is :math:`r^*(\theta) = r(\theta) - \hat r + e^*`, so each refit needs no
 new data files:
 
@@ -20,7 +26,6 @@ the parameters (columns of the full Jacobian), not profiled.
 
 from __future__ import annotations
 
-import math
 import time
 
 import numpy as np
@@ -30,7 +35,7 @@ from ..fit._uncertainty import lag_one_correlation
 
 
 def _resample(r: np.ndarray, block_id: np.ndarray, lagged: np.ndarray, rng) -> np.ndarray:
-    """One moving-block resample of the residual vector, record by record (masked rows stay 0)."""
+    """One block-wild resample of the residual vector, record by record (module doc; masked rows stay 0)."""
     out = np.zeros_like(r)
     for b in np.unique(block_id):
         if b < 0:
@@ -39,8 +44,8 @@ def _resample(r: np.ndarray, block_id: np.ndarray, lagged: np.ndarray, rng) -> n
         x = r[rows]
         n = rows.size
         length = lag_window(n, lag_one_correlation(x)) + 1 if lagged[rows[0]] else 1
-        starts = rng.integers(0, n - length + 1, size=math.ceil(n / length))
-        out[rows] = np.concatenate([x[s: s + length] for s in starts])[:n]
+        block = (np.arange(n) + rng.integers(0, length)) // length
+        out[rows] = x * rng.choice((-1.0, 1.0), size=int(block[-1]) + 1)[block]
     return out
 
 

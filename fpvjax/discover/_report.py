@@ -98,6 +98,8 @@ def summary_markdown(result, errors_before: dict, errors_after: dict) -> str:
                 lines += [f"Backward elimination: `{e['parameter']}` (was {e['value_before']:.4g}) {verdict}: held-out error "
                           f"{e['heldout_error_before']:.4g} with it, {e['heldout_error_after']:.4g} without, "
                           f"dBIC {e['delta_bic']:.4g}.", ""]
+    for w in d.get("withdrawn", []):
+        lines += [f"Withdrawn after the forward selection: {w['effect']} ({w['explained']}).", ""]
     if d["rejected"]:
         r = d["rejected"]
         lines += [f"Stopped: the best remaining candidate, {r['effect']}, does not earn its parameters (held-out "
