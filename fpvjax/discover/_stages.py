@@ -355,21 +355,24 @@ def check_trial(problem, state: State, trial: Trial, *, min_gain: float, min_gap
             if cons["p_value"] < consistency_alpha:
                 why = (f"inconsistent across training runs (chi2 {cons['chi2']:.3g} on {cons['dof']} dof, "
                        f"p = {cons['p_value']:.2g} < {consistency_alpha:g})")
-                if trial.err > DEFER_CONSISTENCY * state.floor:
+                white = signature_of(problem, trial.fit, trial.held)["whiteness"]["white"]
+                if trial.err > DEFER_CONSISTENCY * state.floor or not white:
                     checks["consistency_deferred"] = why
                 else:
                     reason = why
     checks["accepted"] = not reason
     checks["reason"] = reason or ("supported: inside its range, significant, closes the gap; " + (
-        f"{checks['consistency_deferred']} while the held-out error is still {trial.err / state.floor:.1f}x the noise "
-        "floor, so rechecked with the final model" if "consistency_deferred" in checks else "consistent"))
+        f"{checks['consistency_deferred']} while the residual still has structure (held-out error "
+        f"{trial.err / state.floor:.1f}x the noise floor estimate), so rechecked with the final model"
+        if "consistency_deferred" in checks else "consistent"))
     return checks
 
 
-#: A trial whose held-out error is still above this many noise floors leaves a model error that can pull the
-#: candidate's value differently on every run (a second missing effect does: a hidden friction made a hidden drag's
-#: per-run coefficients disagree at chi2 278 on 2 dof); its consistency is rechecked once the model is complete
-#: (:func:`recheck`) instead of refusing it now.
+#: A trial whose residual is not white, or whose held-out error is still above this many noise floors, leaves a model
+#: error that can pull the candidate's value differently on every run (a second missing effect does: a hidden friction
+#: made a hidden drag's per-run coefficients disagree at chi2 278 on 2 dof); its consistency is rechecked once the
+#: model is complete (:func:`recheck`) instead of refusing it now.  The whiteness test is the one that matters where
+#: the floor is overestimated (ringing rope tensions: 0.14 against a true-model error of 0.044).
 DEFER_CONSISTENCY = 2.0
 
 

@@ -30,8 +30,9 @@ The stages are functions of :mod:`._stages`; :func:`discover` runs them in order
    (10: "very strong" evidence, Kass & Raftery 1995); the held-out error must close at least
    ``min_gap_closed`` (25 %) of the gap between the current held-out error and the noise
    floor; and the candidate fitted on each training run alone must give values that agree
-   within their standard errors (chi-square, ``consistency_alpha``).  While the trial's held-out
-   error is still above ``DEFER_CONSISTENCY`` (2) noise floors, a second missing effect can pull
+   within their standard errors (chi-square, ``consistency_alpha``).  While the trial's residual
+   is not white, or its held-out error is still above ``DEFER_CONSISTENCY`` (2) noise floors,
+   a second missing effect can pull
    the candidate's value differently on every run, so a failed consistency check is deferred
    rather than final: the effect is rechecked with the final model after the forward selection
    (:func:`~._stages.recheck`) and withdrawn if it still disagrees.  The fraction closed is
