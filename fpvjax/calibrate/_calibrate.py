@@ -13,6 +13,7 @@ from ._optimise import METHODS, optimise
 from ._noise import uncertainty_report
 from ._problem import CalibrationProblem
 from ._result import CalibrationResult
+from ._rounding import model_rounding
 from ..fit import CalibrationError, covariance
 
 LOG = logging.getLogger("fpvjax.calibrate")
@@ -88,7 +89,7 @@ def calibrate(runs, fit, *, method: str = "lm", progress: bool = False, measure_
     outcome = optimise(problem, method, problem.x0, progress=progress, **options)
     left = options.get("max_iterations", math.inf) - outcome.iterations  # one iteration budget for both stages
     if rounding and outcome.predictions and not problem.rounding and left >= 1:
-        found = [f for f in problem.model_rounding(outcome.predictions) if f["modelled"]]
+        found = [f for f in model_rounding(problem, outcome.predictions) if f["modelled"]]
         if found:
             LOG.info("%d channel(s) recorded in steps coarser than their noise (e.g. %s: steps of %.3g, noise %.2f "
                      "steps): fitting on against their expected recorded values", len(found), found[0]["channel"],

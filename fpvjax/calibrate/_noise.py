@@ -58,7 +58,7 @@ def uncertainty_report(problem, predictions: dict, diagnostics: dict) -> tuple[d
         channels.append({"run": label, "channel": channel, "samples": b["n"], "lag1_correlation": round(b["rho"], 4),
                          "lag_window": b["lag"], "effective_samples": round(b["effective_n"], 1)})
     quantised, warnings = [], []
-    rounding = {(r["run"], r["channel"]): r for r in getattr(problem, "rounding", [])}
+    rounding = {(r["run"], r["channel"]): r for r in problem.rounding}
     for prep in problem.preps:
         for c in prep.channels:
             m = prep.mask[c]

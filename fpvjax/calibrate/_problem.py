@@ -166,7 +166,7 @@ class CalibrationProblem:
         self.block_id = np.concatenate([b for b, _ in self.blocks])
         self.block_lagged = np.concatenate([lag for _, lag in self.blocks])
         self.counters = Counters()
-        self.rounding: list[dict] = []  # the rounded channels model_rounding() found (none until it is called)
+        self.rounding: list[dict] = []  # the rounded channels _rounding.model_rounding() found (none until then)
         self.x0 = np.array([p.start() for p in self.parameters] + ([0.0] * len(self.preps) if self.fit_time_offset else []))
         LOG.info("calibration problem: %d runs in %d group(s), %d residuals, fitting %s%s", len(self.preps), len(self.groups),
                  self.block_id.size, self.names, " and a time offset per run" if self.fit_time_offset else "")
@@ -198,7 +198,7 @@ class CalibrationProblem:
                 params=pmap, channels=tuple(names), streams=tuple(tuple(index[c] for c in chans) for chans in streams),
                 duration=float((grid_n - 1) / self.grid_rate), grid_n=grid_n, grid_dt=1.0 / self.grid_rate,
                 settings=self.settings,
-                # no rounding modelled until model_rounding() has seen a fit (zeros keep the compiled shapes)
+                # no rounding modelled until _rounding.model_rounding() has seen a fit (zeros keep the shapes)
                 round_step=tuple(jnp.zeros((len(chans), 1)) for chans in streams),
                 round_noise=tuple(jnp.zeros((len(chans), 1)) for chans in streams)))
         spec_end, spec_ref, spec_a, spec_cfg, stat_ref, stat_a = ([] for _ in range(6))
@@ -309,43 +309,6 @@ class CalibrationProblem:
                         name = group.channels[c]
                         entry[name] = (self.preps[k].t[name], values[ci])
         return pred
-
-    def model_rounding(self, predictions: dict) -> list[dict]:
-        """Model the rounding of every channel recorded in steps coarser than its noise (:mod:`fpvjax.fit._rounding`).
-
-        For each channel whose record sits on a lattice (:func:`~._noise.quantisation_step`), the noise under the
-        rounding is estimated by interval maximum likelihood given ``predictions`` (a fit's, {run: {channel: (t, x)}});
-        where it is below :data:`~fpvjax.fit._rounding.DITHERED` steps the residual then compares the expected
-        recorded value.  Returns one entry per rounded channel (run, channel, step, noise sigma, relative noise,
-        modelled); the compiled programs are reused (same shapes).
-        """
-        from ..fit._rounding import DITHERED, rounding_noise
-        from ._noise import quantisation_step
-
-        found = []
-        for gi, (group, runs) in enumerate(zip(self.groups, self.group_runs)):
-            steps = [np.array(x) for x in group.runs.round_step]
-            noise = [np.array(x) for x in group.runs.round_noise]
-            for j, k in enumerate(runs):
-                prep = self.preps[k]
-                for s, idx in enumerate(group.streams):
-                    for ci, c in enumerate(idx):
-                        name = group.channels[c]
-                        m = prep.mask[name]
-                        q = quantisation_step(prep.y[name][m])
-                        if not q or name not in predictions.get(prep.label, {}):
-                            continue
-                        sigma = rounding_noise(prep.y[name][m], predictions[prep.label][name][1][m], q)
-                        rel = sigma / q
-                        modelled = bool(np.isfinite(rel) and rel < DITHERED)
-                        steps[s][j, ci, 0], noise[s][j, ci, 0] = (q, rel) if modelled else (0.0, 0.0)
-                        found.append({"run": prep.label, "channel": name, "step": q, "noise_sigma": sigma,
-                                      "relative_noise": rel, "modelled": modelled})
-            runs_new = eqx.tree_at(lambda r: (r.round_step, r.round_noise), group.runs,
-                                   (tuple(jnp.asarray(x) for x in steps), tuple(jnp.asarray(x) for x in noise)))
-            self.groups[gi] = eqx.tree_at(lambda g: g.runs, group, runs_new)
-        self.rounding = found
-        return found
 
     def forward(self, x, *, count: bool = True):
         """(residual vector, predictions {run: {channel: (t, x)}}, ok) at ``x`` (ok False: a failed or non-finite solve)."""

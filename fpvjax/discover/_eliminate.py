@@ -47,6 +47,12 @@ def neutral_value(param) -> float | None:
     return -param.initial / param.scale
 
 
+def stays_out(with_heldout: bool, err: float, err_new: float, d_bic: float) -> bool:
+    """The elimination's rule: a term is left out when the held-out error does not rise without it (without held-out
+    runs, the only judge is the information criterion: the training BIC falls)."""
+    return err_new <= err if with_heldout else d_bic < 0
+
+
 def eliminate(problem, current, held, err, effect: str, *, iterations: int = 6, progress: bool = False, refit=None):
     """Backward elimination after adding ``effect`` (module doc, step 5).
 
@@ -77,8 +83,7 @@ def eliminate(problem, current, held, err, effect: str, *, iterations: int = 6, 
             continue
         err_new = held_new.error if held_new is not None else trial.error
         d_bic = trial.bic - current.bic
-        # Without held-out runs the only judge is the information criterion.
-        keep_out = err_new <= err if held is not None else d_bic < 0
+        keep_out = stays_out(held is not None, err, err_new, d_bic)
         records.append(Drop(name, effect, value, err, err_new, d_bic, bool(keep_out)))
         if keep_out:
             LOG.info("drop: %s (was %.4g) is no longer needed after %s (held-out %.4g -> %.4g, dBIC %.4g)", name, value,

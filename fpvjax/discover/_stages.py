@@ -23,7 +23,7 @@ import numpy as np
 
 from ..sim import SimulationError
 from ._admissible import BoundedView, candidate_bounds, consistency, gap_closed, noise_floor, start_inside, verdict
-from ._eliminate import Drop, eliminate, neutral_value
+from ._eliminate import Drop, eliminate, neutral_value, stays_out
 from ._fit import fit, fit_on, heldout, information
 from ._locate import describe, signature
 
@@ -207,6 +207,19 @@ def fit_on_bounded(problem, current, bounded, iterations: int, progress: bool = 
     return more if more.loss < current.loss else current
 
 
+def refit_pinned(problem, f, pinned: dict, bounded, iterations: int, with_heldout: bool, progress: bool = False):
+    """``f`` refitted to convergence with the entries ``pinned`` ({index: value in problem coordinates}) held fixed:
+    (fit, held-out evaluation or None, error)."""
+    x = f.x.copy()
+    for i, u in pinned.items():
+        x[i] = u
+    active = [j for j in f.active if j not in pinned]
+    out = fit_on_bounded(problem, bounded_fit(problem, active, x, bounded, iterations, progress), bounded, iterations,
+                         progress)
+    held = heldout(problem, out.x) if with_heldout else None
+    return out, held, (held.error if held is not None else out.error)
+
+
 def fit_candidate(problem, state, cand: Score, iterations: int, progress: bool = False):
     """Stage 4 for one candidate: the bounded full fit from its (clipped) linearised estimate; a candidate whose
     parameters all stay below their typical sizes is fitted once more from those sizes (Coulomb friction has a
@@ -265,18 +278,13 @@ def replace_fudge(problem, state: State, effect: str, extra, refined, held, err:
         value = float(problem.params[i].to_physical(refined.x[i]))
         if not abs(value) < REPLACE_FRACTION * abs(before):
             continue
-        x = refined.x.copy()
-        x[i] = u0
-        active = [j for j in refined.active if j != i]
         try:
-            swapped = fit_on_bounded(problem, bounded_fit(problem, active, x, bounded, iterations, progress), bounded,
-                                     iterations, progress)
-            held_new = heldout(problem, swapped.x) if held is not None else None
+            swapped, held_new, err_new = refit_pinned(problem, refined, {i: u0}, bounded, iterations, held is not None,
+                                                      progress)
         except SimulationError:
             continue
-        err_new = held_new.error if held_new is not None else swapped.error
         d_bic = swapped.bic - refined.bic
-        keep = err_new <= err if held is not None else d_bic < 0
+        keep = stays_out(held is not None, err, err_new, d_bic)
         LOG.info("name: %s in place of %s (%.4g -> %.4g in its fit): held-out %.4g -> %.4g, dBIC %.4g; %s", effect,
                  name, before, value, err, err_new, d_bic, "swapped" if keep else "kept")
         if keep:  # a swap refused here is tested again by the backward elimination once the candidate is accepted
@@ -393,14 +401,10 @@ def recheck(problem, state: State, steps: list, alpha: float, iterations: int, p
                  cons["chi2"], cons["dof"], cons["p_value"])
         if cons["p_value"] >= alpha:
             continue
-        x = state.current.x.copy()
-        x[extra] = 0.0  # every candidate parameter is neutral at 0 in the problem's coordinates
-        active = [i for i in state.current.active if i not in extra]
         bounded = [i for i in state.bounded if i not in extra]
-        f = fit_on_bounded(problem, bounded_fit(problem, active, x, bounded, iterations, progress), bounded, iterations,
-                           progress)
-        held = heldout(problem, f.x) if state.held is not None else None
-        err = held.error if held is not None else f.error
+        # every candidate parameter is neutral at 0 in the problem's coordinates
+        f, held, err = refit_pinned(problem, state.current, dict.fromkeys(extra, 0.0), bounded, iterations,
+                                    state.held is not None, progress)
         LOG.info("withdraw: %s (still inconsistent across training runs; held-out %.4g -> %.4g without it)",
                  step.effect, state.err, err)
         state = State(f, held, err, signature_of(problem, f, held), floor_of(problem, f, held, state.floor), bounded)
