@@ -312,19 +312,20 @@ class CalibrationProblem:
 
     def forward(self, x, *, count: bool = True):
         """(residual vector, predictions {run: {channel: (t, x)}}, ok) at ``x`` (ok False: a failed or non-finite solve)."""
-        return self._forward(x, count, None)[1:]
+        return self._forward(x, count, self._profile(False))[1:]
 
     def jacobian(self, x, *, count: bool = True):
         """(residuals, Jacobian (n, len(x)), predictions, ok) at ``x``."""
-        return self._jacobian(x, count, None)[1:]
+        return self._jacobian(x, count, self._profile(False))[1:]
 
     @property
     def can_profile(self) -> bool:
         """Whether the time offsets can be profiled out (fitted, and a time loss uses them)."""
         return self.fit_time_offset and any(kind == "time" for kind, _ in self.losses)
 
-    def _profile(self):
-        return (self.max_time_offset, int(min(401, math.ceil(2.0 * self.max_time_offset / 1e-3) + 1)))
+    def _profile(self, on: bool = True):
+        # One compiled program for both kinds of evaluation: whether the offsets are profiled is a traced flag.
+        return (self.max_time_offset, int(min(401, math.ceil(2.0 * self.max_time_offset / 1e-3) + 1)), jnp.asarray(on))
 
     def profiled_forward(self, x, *, count: bool = True):
         """(x with each run's best offset, residuals, predictions, ok) at the parameters of ``x``.

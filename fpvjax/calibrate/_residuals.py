@@ -130,16 +130,24 @@ def best_offsets(sim, group: Group, limit: float, n_grid: int):
     return jax.vmap(lambda s, k: best_offset(s, k, 0.0, limit, n_grid))(sim, group.runs)
 
 
+def _profiled(sim, taus, group: Group, profile):
+    """The offsets to use: ``taus``, or with ``profile = (limit, n_grid, on)`` and ``on`` true each run's best."""
+    if profile is None:
+        return taus
+    limit, n_grid, on = profile
+    return jax.lax.cond(on, lambda: best_offsets(sim, group, limit, n_grid).astype(taus.dtype), lambda: taus)
+
+
 @eqx.filter_jit
 def group_forward(u, taus, group: Group, profile=None):
     """(residuals, predictions, result codes, offsets) of a group.
 
-    ``profile``: None (the offsets ``taus`` as given) or ``(limit, n_grid)``: each run's offset is
-    replaced by its best value for this simulation (:func:`best_offsets`, variable projection).
+    ``profile``: None (the offsets ``taus`` as given) or ``(limit, n_grid, on)``: where ``on`` (a traced
+    boolean, so one program serves both) is true, each run's offset is replaced by its best value for
+    this simulation (:func:`best_offsets`, variable projection).
     """
     sim, result = simulate_group(u, group)
-    if profile is not None:
-        taus = best_offsets(sim, group, *profile)
+    taus = _profiled(sim, taus, group, profile)
     r, pred = residual_group(sim, taus, group)
     return r, pred, result, taus
 
@@ -155,8 +163,7 @@ def group_jacobian(u, taus, group: Group, profile=None):
     """
     basis = jnp.eye(u.shape[0])
     s, dsim, result = map_runs(sensitivity, (u, basis), (group.runs,))
-    if profile is not None:
-        taus = best_offsets(s, group, *profile)
+    taus = _profiled(s, taus, group, profile)
     r, pred = residual_group(s, taus, group)
     ju = columns(lambda x: residual_group(x, taus, group)[0], s, dsim)
     jt = jax.jacfwd(lambda tt: residual_group(s, tt, group)[0])(taus)
