@@ -271,3 +271,23 @@ def test_bad_input_is_refused_before_any_fit_with_the_run_and_the_fix():
     with pytest.raises(DiscoveryInputError, match=r"run 'WR2' has no channel\(s\) \['line3_tension'\].*Suggested solution"):
         check_runs([a], channels=["body1_surge", "line3_tension"])
     check_runs([a], [_run(six, attrs={"case": "WR3", "wave_period": 1.2})], channels=["body1_surge"])  # fine: no error
+
+
+def test_spread_verdict_keeps_a_one_signed_effect_and_withdraws_one_that_fits_run_to_run_structure():
+    """The recheck's rule for an effect whose per-run values disagree: the Birge-scaled standard error of the mean."""
+    from fpvjax.discover._admissible import spread_verdict
+
+    # A real friction whose per-run fits claim too little uncertainty: 1.4, 1.5, 1.6 mN each +-0.01 (chi2 200 on 2).
+    real = consistency({r: {"f": (v, 1e-5)} for r, v in zip("abc", (1.4e-3, 1.5e-3, 1.6e-3))})
+    out = spread_verdict(real)
+    assert out["stands"] and out["birge"] == pytest.approx(10.0)
+    se = out["per_parameter"]["f"]["std_error"]
+    assert se == pytest.approx(10.0 * 1e-5 / np.sqrt(3.0))  # the mean's own SE, times the Birge ratio
+    assert out["per_parameter"]["f"]["significance"] == pytest.approx(1.5e-3 / se)
+    # A term that changes sign between runs falls however small each fit's error...
+    flip = spread_verdict(consistency({"a": {"p": (1.0, 0.01)}, "b": {"p": (-0.5, 0.01)}, "c": {"p": (0.8, 0.01)}}))
+    assert not flip["stands"] and "changes sign" in flip["reason"]
+    # ... and so does one whose one-signed values scatter widely about a mean the scatter makes insignificant:
+    # 0.1, 3.0, 0.2 +- 0.05: mean 1.1, Birge ratio 33, scaled SE 0.95: 1.15 SE from 0.
+    wide = spread_verdict(consistency({r: {"p": (v, 0.05)} for r, v in zip("abc", (0.1, 3.0, 0.2))}))
+    assert not wide["stands"] and wide["per_parameter"]["p"]["significance"] < 2.0

@@ -174,6 +174,42 @@ def consistency(per_run: dict) -> dict:
             "per_run": {r: {p: {"value": v[0], "std_error": v[1]} for p, v in d.items()} for r, d in per_run.items()}}
 
 
+def spread_verdict(cons: dict) -> dict:
+    """Whether an effect whose per-run values disagree (:func:`consistency`) still stands on their spread.
+
+    Each parameter's inverse-variance mean gets the standard error the runs' scatter shows, the fits' own scaled by
+    the Birge ratio sqrt(chi2 / dof) where that exceeds 1 (what metrology does with inconsistent measurements of one
+    quantity); the effect stands when every parameter keeps one sign on every run and its mean is at least
+    :data:`SIGNIFICANCE` of those standard errors from zero.  A term fitting structure that differs from run to run
+    fails it (its values change sign, or scatter about zero); a real effect whose per-run standard errors are too
+    small (a second effect's correlated share of each run, a model error common to the runs) passes it.
+
+    Returns ``{"stands": bool, "birge": ratio, "per_parameter": {p: {"mean", "std_error", "significance",
+    "one_sign"}}, "reason": str}``.
+    """
+    birge = math.sqrt(cons["chi2"] / cons["dof"]) if cons["dof"] > 0 else 1.0
+    per, stands, why = {}, bool(cons["mean"]), []
+    for p, mean in cons["mean"].items():
+        rows = [v for v in cons["per_run"].values() if p in v]
+        vals = np.array([r[p]["value"] for r in rows], dtype=float)
+        se = np.array([r[p]["std_error"] for r in rows], dtype=float)
+        ok = np.isfinite(vals) & np.isfinite(se) & (se > 0)
+        se_mean = math.sqrt(1.0 / float(np.sum(1.0 / se[ok] ** 2))) * max(birge, 1.0)
+        z = abs(mean) / se_mean if se_mean > 0 else math.inf
+        one_sign = bool(np.all(vals[ok] > 0) or np.all(vals[ok] < 0))
+        per[p] = {"mean": mean, "std_error": se_mean, "significance": z, "one_sign": one_sign}
+        if not one_sign:
+            stands = False
+            why.append(f"{p} changes sign between runs")
+        elif z < SIGNIFICANCE:
+            stands = False
+            why.append(f"{p} is {z:.2f} spread-scaled standard errors from 0 (< {SIGNIFICANCE:g})")
+    reason = ("; ".join(why) if why else
+              f"one sign on every run and significant with the standard errors scaled by the runs' spread (Birge ratio "
+              f"{birge:.2g})")
+    return {"stands": stands, "birge": birge, "per_parameter": per, "reason": reason}
+
+
 def difference_noise(y, order: int = 3) -> float:
     """Noise standard deviation of a uniformly sampled record ``y`` from its ``order``-th differences (module doc)."""
     y = np.asarray(y, dtype=float)

@@ -17,12 +17,13 @@ from __future__ import annotations
 
 import logging
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
 from ..sim import SimulationError
-from ._admissible import BoundedView, candidate_bounds, consistency, gap_closed, noise_floor, start_inside, verdict
+from ._admissible import (BoundedView, candidate_bounds, consistency, gap_closed, noise_floor, spread_verdict,
+                          start_inside, verdict)
 from ._eliminate import Drop, eliminate, neutral_value, stays_out
 from ._fit import fit, fit_on, heldout, information
 from ._locate import describe, signature
@@ -321,14 +322,22 @@ def refine(problem, state: State, ranking, *, n_refine: int, refine_band: float,
 
 
 def per_run_values(problem, trial: Trial, iterations: int) -> dict:
-    """{run label: {parameter: (value, std_error)}}: the candidate fitted on each training run alone (its
-    parameters and that run's offset; the rest at the joint fit)."""
+    """{run label: {parameter: (value, std_error)}}: the trial's model refitted on each training run alone.
+
+    Every model parameter the trial's fit frees (the base parameters, the effects already in the model and the
+    candidate's) is freed again with that run's offset, so each candidate value carries its marginal standard error:
+    holding a correlated effect at its joint value instead makes the candidate absorb what that effect would take on
+    the run, and its per-run values then disagree for a model that is right (a hidden drag and friction together:
+    chi2 369 with the drag held)."""
     out = {}
     names = [problem.names[i] for i in trial.extra]
+    model = [i for i in trial.fit.active if i < problem.n_params]
+    model += [i for i in trial.extra if i not in model]
+    effects = {i for idx in problem.candidate_index.values() for i in idx}
+    bounded = [i for i in model if i in effects]
     for k in problem.train_runs:
         try:
-            f = bounded_fit(problem, trial.extra + [problem.offset_index(k)], trial.fit.x, trial.extra, iterations,
-                            runs=[k])
+            f = bounded_fit(problem, model + [problem.offset_index(k)], trial.fit.x, bounded, iterations, runs=[k])
         except SimulationError:
             continue
         out[problem.labels[k]] = {n: (f.values[n], f.std_errors.get(n, math.nan)) for n in names}
@@ -384,11 +393,17 @@ def check_trial(problem, state: State, trial: Trial, *, min_gain: float, min_gap
 DEFER_CONSISTENCY = 2.0
 
 
-def recheck(problem, state: State, steps: list, alpha: float, iterations: int, progress: bool = False):
+def recheck(problem, state: State, steps: list, alpha: float, iterations: int, progress: bool = False,
+            drops: list = ()):
     """After the forward selection: each effect added with its consistency deferred is fitted on each training run
-    again, with every other effect found in the model; one still inconsistent is withdrawn (its parameters pinned at
-    their neutral values, the rest refitted).  Returns (state, [(step, consistency), ...] withdrawn)."""
-    withdrawn = []
+    again with the final model (every other effect in it, and all of them judged before any is withdrawn, so that
+    withdrawing one never leaves its partner to be judged without it).  One whose per-run values still disagree
+    is kept, flagged, when it stands on their spread (:func:`~._admissible.spread_verdict`: one sign on every run,
+    significant with the Birge-scaled standard error); otherwise it is withdrawn: its parameters pinned at their
+    neutral values, the fudge terms it replaced (``drops``) restored, the rest refitted.
+
+    Returns (state, [(step, consistency), ...] withdrawn)."""
+    judged = []
     for step in reversed(list(steps)):
         checks = step.checks.get(step.effect, {})
         if "consistency_deferred" not in checks:
@@ -397,19 +412,34 @@ def recheck(problem, state: State, steps: list, alpha: float, iterations: int, p
         final = Trial(Score(step.effect, {}, 0.0, 0.0, 0.0), extra, state.current, state.held, state.err)
         cons = consistency(per_run_values(problem, final, iterations))
         checks["consistency_final"] = cons
-        LOG.info("recheck: %s across training runs with the final model: chi2 %.3g on %d dof, p = %.2g", step.effect,
-                 cons["chi2"], cons["dof"], cons["p_value"])
+        LOG.info("recheck: %s across training runs with the final model: chi2 %.3g on %d dof, p = %.2g; per run %s",
+                 step.effect, cons["chi2"], cons["dof"], cons["p_value"], cons["per_run"])
         if cons["p_value"] >= alpha:
             continue
-        bounded = [i for i in state.bounded if i not in extra]
-        # every candidate parameter is neutral at 0 in the problem's coordinates
-        f, held, err = refit_pinned(problem, state.current, dict.fromkeys(extra, 0.0), bounded, iterations,
-                                    state.held is not None, progress)
-        LOG.info("withdraw: %s (still inconsistent across training runs; held-out %.4g -> %.4g without it)",
-                 step.effect, state.err, err)
-        state = State(f, held, err, signature_of(problem, f, held), floor_of(problem, f, held, state.floor), bounded)
-        withdrawn.append((step, cons))
-    return state, withdrawn
+        spread = spread_verdict(cons)
+        checks["consistency_spread"] = spread
+        LOG.info("recheck: %s %s: %s", step.effect, "stands (flagged)" if spread["stands"] else "falls",
+                 spread["reason"])
+        if not spread["stands"]:
+            judged.append((step, cons, extra))
+    if not judged:
+        return state, []
+    pinned = {i: 0.0 for _, _, extra in judged for i in extra}  # every candidate parameter is neutral at 0
+    gone = {step.effect for step, _, _ in judged}
+    x, active = state.current.x.copy(), [j for j in state.current.active if j not in pinned]
+    for d in drops:
+        if d.dropped and d.after_effect in gone:  # the fudge term the withdrawn effect had replaced comes back
+            i = problem.names.index(d.parameter)
+            x[i] = problem.params[i].unconstrained(d.value_before)
+            active.append(i)
+            d.dropped = False
+    bounded = [i for i in state.bounded if i not in pinned]
+    f, held, err = refit_pinned(problem, replace(state.current, x=x, active=sorted(set(active))), pinned, bounded,
+                                iterations, state.held is not None, progress)
+    LOG.info("withdraw: %s (still inconsistent across training runs; held-out %.4g -> %.4g without)",
+             ", ".join(sorted(gone)), state.err, err)
+    state = State(f, held, err, signature_of(problem, f, held), floor_of(problem, f, held, state.floor), bounded)
+    return state, [(step, cons) for step, cons, _ in judged]
 
 
 def judge(problem, state: State, trials: list[Trial], **options) -> Trial | None:

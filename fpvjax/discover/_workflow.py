@@ -35,7 +35,10 @@ The stages are functions of :mod:`._stages`; :func:`discover` runs them in order
    a second missing effect can pull
    the candidate's value differently on every run, so a failed consistency check is deferred
    rather than final: the effect is rechecked with the final model after the forward selection
-   (:func:`~._stages.recheck`) and withdrawn if it still disagrees.  The fraction closed is
+   (:func:`~._stages.recheck`, every deferred effect judged with all the others in the model).
+   One that still disagrees is kept and flagged when it stands on the runs' spread (one sign on
+   every run, significant with its standard error scaled by the Birge ratio sqrt(chi2/dof)),
+   and withdrawn otherwise, the fudge terms it replaced restored.  The fraction closed is
    reported for every step.  The held-out gain guards against the BIC's optimism when
    residuals are correlated (a missing effect leaves structure, so the white-noise
    likelihood overstates the evidence for anything that soaks up part of it).
@@ -279,7 +282,13 @@ def discover(train, holdout=(), *, candidates=None, fit_parameters=("damping.qua
         fits.append(state.current)
         helds.append(state.held)
         remaining.remove(chosen.score.effect)
-    state, withdrawn = recheck(problem, state, steps, consistency_alpha, refine_iterations, progress)
+    state, withdrawn = recheck(problem, state, steps, consistency_alpha, refine_iterations, progress, drops)
+    for step in steps:
+        spread = step.checks.get(step.effect, {}).get("consistency_spread")
+        if spread is not None and spread["stands"]:
+            cons = step.checks[step.effect]["consistency_final"]
+            step.explained += (f"; flagged: its per-run values disagree with the final model (chi2 {cons['chi2']:.3g} "
+                               f"on {cons['dof']} dof) but {spread['reason']}")
     for step, cons in withdrawn:
         steps.remove(step)
         step.accepted = False
