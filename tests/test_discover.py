@@ -303,7 +303,8 @@ def _found(result, hidden: dict) -> dict:
     for name, params in hidden.items():
         for p, truth in params.items():
             got = d["final"]["parameters"].get(f"effect.{name}.{p}")
-            fitted[f"{name}.{p}"] = {"truth": truth, "value": got and got["value"], "std_error": got and got["std_error"]}
+            fitted[f"{name}.{p}"] = {"truth": truth, "value": got and got["value"], "std_error": got and got["std_error"],
+                                     **{k: got[k] for k in ("std_error_fit", "birge_ratio") if got and k in got}}
     return {"effects": result.effects, "dropped": result.dropped, "fitted": fitted,
             "heldout_before": d["base"]["heldout_error"], "heldout_after": d["final"]["heldout_error"],
             "noise_floor_estimate": d["final"]["noise_floor"]}

@@ -291,3 +291,27 @@ def test_spread_verdict_keeps_a_one_signed_effect_and_withdraws_one_that_fits_ru
     # 0.1, 3.0, 0.2 +- 0.05: mean 1.1, Birge ratio 33, scaled SE 0.95: 1.15 SE from 0.
     wide = spread_verdict(consistency({r: {"p": (v, 0.05)} for r, v in zip("abc", (0.1, 3.0, 0.2))}))
     assert not wide["stands"] and wide["per_parameter"]["p"]["significance"] < 2.0
+
+
+def test_a_flagged_effect_is_reported_with_the_runs_scatter_not_its_joint_standard_error():
+    """A flagged effect keeps its value; its reported standard error is the joint fit's times the runs' Birge ratio
+    (the reference study's drag: per-run values 1.96-1.98 at +-0.0005, Birge ratio 17), the fit's own beside it;
+    every other parameter is left as fitted."""
+    from fpvjax.discover._admissible import spread_verdict
+    from fpvjax.discover._workflow import spread_scaled
+
+    cons = consistency({r: {"f": (v, 1e-5)} for r, v in zip("abc", (1.4e-3, 1.5e-3, 1.6e-3))})
+    birge = spread_verdict(cons)["birge"]
+    table = {"effect.pulley_friction.friction_force": {"value": 1.5e-3, "std_error": 5.8e-6, "unit": "N"},
+             "ropes.straight.stiffness": {"value": 160.0, "std_error": 0.4, "unit": "N/m"}}
+    out = spread_scaled(table, {"effect.pulley_friction.friction_force": birge})
+    row = out["effect.pulley_friction.friction_force"]
+    assert row["value"] == 1.5e-3 and row["std_error_fit"] == 5.8e-6 and row["birge_ratio"] == pytest.approx(10.0)
+    assert row["std_error"] == pytest.approx(5.8e-5)
+    # the scaled error covers the runs' scatter about their mean (0.1 mN), which the fit's own does not
+    scatter = np.std([1.4e-3, 1.5e-3, 1.6e-3], ddof=1) / np.sqrt(3.0)
+    assert row["std_error"] >= 0.9 * scatter > 5.8e-6
+    assert out["ropes.straight.stiffness"] == table["ropes.straight.stiffness"]
+    assert "std_error_fit" not in table["effect.pulley_friction.friction_force"]  # the input is not changed
+    # a ratio below 1 (runs that agree better than their errors) never shrinks the reported error
+    assert spread_scaled(table, {"ropes.straight.stiffness": 0.5})["ropes.straight.stiffness"]["std_error"] == 0.4

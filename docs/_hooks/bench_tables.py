@@ -332,7 +332,10 @@ def discovery_proofs(results: Path) -> str:
         added = ", then ".join(r.get("effects") or []) or "nothing"
         if r.get("dropped"):
             added += f" (dropped {', '.join(r['dropped'])})"
-        fitted = "; ".join(f"{n} {_sig(f['value'])} ± {f['std_error']:.2g} (truth {_sig(f['truth'])})"
+        fitted = "; ".join(f"{n} {_sig(f['value'])} ± {f['std_error']:.2g}"
+                           + (f" (flagged: the fit's ± {f['std_error_fit']:.2g} times the runs' Birge ratio "
+                              f"{f['birge_ratio']:.2g})" if f.get("birge_ratio") else "")
+                           + f" (truth {_sig(f['truth'])})"
                            for n, f in r.get("fitted", {}).items() if f.get("value") is not None) or "-"
         if key == "outside_library" and r.get("heldout_after") is not None:
             fitted = (f"learned correction, library R^2 {r['library_r2']:.2f}, generic terms R^2 {r['full_r2']:.2f}"

@@ -283,12 +283,16 @@ def discover(train, holdout=(), *, candidates=None, fit_parameters=("damping.qua
         helds.append(state.held)
         remaining.remove(chosen.score.effect)
     state, withdrawn = recheck(problem, state, steps, consistency_alpha, refine_iterations, progress, drops)
+    spread_scale = {}  # flagged effects: their parameters' standard errors scaled by the runs' spread
     for step in steps:
         spread = step.checks.get(step.effect, {}).get("consistency_spread")
         if spread is not None and spread["stands"]:
             cons = step.checks[step.effect]["consistency_final"]
             step.explained += (f"; flagged: its per-run values disagree with the final model (chi2 {cons['chi2']:.3g} "
-                               f"on {cons['dof']} dof) but {spread['reason']}")
+                               f"on {cons['dof']} dof) but {spread['reason']}; its standard errors are scaled by "
+                               f"the Birge ratio {max(spread['birge'], 1.0):.3g}")
+            for i in problem.candidate_index[step.effect]:
+                spread_scale[problem.names[i]] = max(spread["birge"], 1.0)
     for step, cons in withdrawn:
         steps.remove(step)
         step.accepted = False
@@ -297,7 +301,7 @@ def discover(train, holdout=(), *, candidates=None, fit_parameters=("damping.qua
     if withdrawn:
         fits.append(state.current)
         helds.append(state.held)
-    result = _result(problem, state, steps, rejected, base, first_ranking, sig0, fits, helds, drops)
+    result = _result(problem, state, steps, rejected, base, first_ranking, sig0, fits, helds, drops, spread_scale)
     result.withdrawn = [step for step, _ in withdrawn]
     if learned and not state.sig["whiteness"]["white"]:
         from ._learned import learned_correction
@@ -306,14 +310,33 @@ def discover(train, holdout=(), *, candidates=None, fit_parameters=("damping.qua
     return result
 
 
-def _result(problem, state: State, steps, rejected, base, ranking, sig0, fits, helds, drops) -> DiscoveryResult:
+def spread_scaled(table: dict, scale: dict) -> dict:
+    """``table`` ({name: {"value", "std_error", ...}}) with the standard errors of the parameters in ``scale``
+    ({name: Birge ratio}) multiplied by their ratio, the fit's own kept as ``std_error_fit``.
+
+    A flagged effect's joint standard error assumes the one value for every run that its runs' disagreement refutes;
+    scaled, the final table never states a value tighter than the runs' scatter supports."""
+    out = {}
+    for name, row in table.items():
+        row = dict(row)
+        birge = scale.get(name)
+        if birge is not None and row.get("std_error") is not None:
+            row.update(std_error_fit=row["std_error"], std_error=row["std_error"] * max(birge, 1.0),
+                       birge_ratio=max(birge, 1.0))
+        out[name] = row
+    return out
+
+
+def _result(problem, state: State, steps, rejected, base, ranking, sig0, fits, helds, drops,
+            spread_scale=None) -> DiscoveryResult:
     dropped = {d.parameter for d in drops if d.dropped}
     all_names = [n for n in problem.base_fit if n not in dropped] + [
         problem.names[i] for s in steps for i in problem.candidate_index[s.effect]]
     held, current = state.held, state.current
+    table = spread_scaled(param_table(problem, current, all_names), spread_scale or {})
     final = {"heldout_error": state.err, "training_error": current.error, "noise_floor": state.floor,
              "residual_white": bool(state.sig["whiteness"]["white"]), "effects": [s.effect for s in steps],
-             "dropped": sorted(dropped), "parameters": param_table(problem, current, all_names),
+             "dropped": sorted(dropped), "parameters": table,
              "time_offsets": {**current.offsets, **(held.offsets if held is not None else {})},
              "signature": describe(state.sig), "warnings": current.warnings}
     return DiscoveryResult(steps=steps, rejected=rejected, base=base, final=final, ranking=ranking,
