@@ -363,6 +363,11 @@ def test_discover_cli_finds_hidden_pulley_friction(db, tmp_path, capsys):
     print(f"friction: found {step['parameters']}, held-out {before:.4g} -> {after:.4g}")
 
 
+#: The CLI's no-effect run tries three of the candidates (a dissipation, a connector effect, a mass change): each adds a
+#: tangent to every Jacobian; ``test_no_false_discovery_in_ten_noise_seeds`` (slow) tries all six on ten seeds.
+CLI_CANDIDATES = ("drag_surge", "pulley_friction", "rope_slack")
+
+
 def test_no_hidden_effect_no_discovery_through_the_cli(db, tmp_path, capsys):
     """Truth = the base model: no candidate earns its parameters.  Run as ``fpvjax discover --json --report``: the
     documented keys, no step, the report written."""
@@ -375,13 +380,13 @@ def test_no_hidden_effect_no_discovery_through_the_cli(db, tmp_path, capsys):
         paths.append(tmp_path / f"run{i}.nc")
         write_run(run, paths[-1])
     argv = ["discover", "--measured", str(paths[0]), "--holdout", *map(str, paths[1:]), "--candidates",
-            ",".join(CANDIDATES), "--report", str(tmp_path / "report"), "--json"]
+            ",".join(CLI_CANDIDATES), "--report", str(tmp_path / "report"), "--json"]
     assert main(argv) == 0
     d = json.loads(capsys.readouterr().out)
     assert d["steps"] == [], [(s["effect"], s["heldout_error_after"]) for s in d["steps"]]
     assert {"heldout_error", "residual_white"} <= set(d["final"])
     assert d["final"]["heldout_error"] <= 1.5 * NOISE_FLOOR
-    assert {s["effect"] for s in d["ranking"]} == set(CANDIDATES) and all("score" in s for s in d["ranking"])
+    assert {s["effect"] for s in d["ranking"]} == set(CLI_CANDIDATES) and all("score" in s for s in d["ranking"])
     # The best candidate promises less than the 5 % an effect must bring, so it is not even refitted.
     best = d["ranking"][0]
     assert best["score"] >= 0.975 * d["base"]["heldout_error"], (best["effect"], best["score"])
