@@ -35,7 +35,7 @@ The stages are functions of :mod:`._stages`; :func:`discover` runs them in order
    a second missing effect can pull
    the candidate's value differently on every run, so a failed consistency check is deferred
    rather than final: the effect is rechecked with the final model after the forward selection
-   (:func:`~._stages.recheck`, every deferred effect judged with all the others in the model).
+   (:func:`~._recheck.recheck`, every deferred effect judged with all the others in the model).
    One that still disagrees is kept and flagged when it stands on the runs' spread (one sign on
    every run, significant with its standard error scaled by the Birge ratio sqrt(chi2/dof)),
    and withdrawn otherwise, the fudge terms it replaced restored.  The fraction closed is
@@ -63,7 +63,8 @@ from dataclasses import dataclass, field
 from ._fit import fit
 from ._locate import describe
 from ._problem import DiscoveryProblem
-from ._stages import Score, State, accept, compare, judge, param_table, recheck, refine, screen
+from ._recheck import recheck
+from ._stages import Score, State, accept, compare, judge, param_table, refine, screen
 
 __all__ = ["Score", "Step", "DiscoveryResult", "discover", "per_case_baseline"]
 
@@ -282,17 +283,14 @@ def discover(train, holdout=(), *, candidates=None, fit_parameters=("damping.qua
         fits.append(state.current)
         helds.append(state.held)
         remaining.remove(chosen.score.effect)
-    state, withdrawn = recheck(problem, state, steps, consistency_alpha, refine_iterations, progress, drops)
-    spread_scale = {}  # flagged effects: their parameters' standard errors scaled by the runs' spread
-    for step in steps:
-        spread = step.checks.get(step.effect, {}).get("consistency_spread")
-        if spread is not None and spread["stands"]:
-            cons = step.checks[step.effect]["consistency_final"]
-            step.explained += (f"; flagged: its per-run values disagree with the final model (chi2 {cons['chi2']:.3g} "
-                               f"on {cons['dof']} dof) but {spread['reason']}; its standard errors are scaled by "
-                               f"the Birge ratio {max(spread['birge'], 1.0):.3g}")
-            for i in problem.candidate_index[step.effect]:
-                spread_scale[problem.names[i]] = max(spread["birge"], 1.0)
+    state, withdrawn, flagged = recheck(problem, state, steps, consistency_alpha, refine_iterations, progress, drops)
+    for step in (s for s in steps if s.effect in flagged):
+        checks = step.checks[step.effect]
+        cons, spread = checks["consistency_final"], checks["consistency_spread"]
+        step.explained += (f"; flagged: its per-run values disagree with the final model (chi2 {cons['chi2']:.3g} "
+                           f"on {cons['dof']} dof) but {spread['reason']}; its standard errors are scaled by "
+                           f"the Birge ratio {max(spread['birge'], 1.0):.3g}")
+    spread_scale = {problem.names[i]: birge for effect, birge in flagged.items() for i in problem.candidate_index[effect]}
     for step, cons in withdrawn:
         steps.remove(step)
         step.accepted = False
