@@ -35,7 +35,7 @@ import jax
 import jax.numpy as jnp
 
 from ..sim import SolverSettings, channels as simulate_channels
-from ._rounding import expected_rounding
+from ._rounding import DITHERED, expected_rounding
 from ._transforms import ParameterMap
 
 
@@ -115,8 +115,16 @@ def stream_residuals(pred, kernel: RunKernel) -> tuple:
     channel compares its expected recorded value (:func:`~._rounding.expected_rounding`) instead of :math:`\\hat x`."""
     if kernel.round_step is None:
         return tuple(kernel.a[s] * (pred[s] - kernel.y[s]) for s in range(len(kernel.streams)))
-    return tuple(kernel.a[s] * (expected_rounding(pred[s], kernel.round_step[s], kernel.round_noise[s]) - kernel.y[s])
+    return tuple(kernel.a[s] * (recorded(pred[s], kernel.round_step[s], kernel.round_noise[s]) - kernel.y[s])
                  for s in range(len(kernel.streams)))
+
+
+def recorded(x, step, s):
+    """The value a sensor records for the model value ``x`` (C, n): the expected rounding where ``step`` (C, 1) says a
+    channel is rounded coarser than its noise, ``x`` itself otherwise.  A stream with no such channel skips the
+    rounding's normal integrals under ``lax.cond`` (they are most of the cost of the offset search's misfit grid)."""
+    on = jnp.any((step > 0) & (s < DITHERED))
+    return jax.lax.cond(on, lambda: expected_rounding(x, step, s), lambda: x)
 
 
 def residual(sim, tau, kernel: RunKernel):
@@ -133,7 +141,9 @@ def best_offset(sim, kernel: RunKernel, center, span: float, n_grid: int, steps:
     """
     sim = jax.lax.stop_gradient(sim)
     grid = center + jnp.linspace(-span, span, n_grid)
-    misfit = jax.vmap(lambda d: jnp.sum(residual(sim, d, kernel) ** 2))(grid)
+    # One grid point after another (lax.map): vmapped, the interpolation's gathers for every point at once
+    # run several times slower on a CPU than the loop (0.16 s against 0.04 s for 201 points on a 6 s WR3 run).
+    misfit = jax.lax.map(lambda d: jnp.sum(residual(sim, d, kernel) ** 2), grid)
     tau = grid[jnp.argmin(misfit)]
     h = 2.0 * span / max(n_grid - 1, 1)
     for _ in range(steps):
