@@ -233,6 +233,35 @@ def test_synth_cli_hides_a_library_effect(tmp_path, capsys):
     assert "unknown effect 'friction'" in capsys.readouterr().err
 
 
+def test_the_default_grid_interpolates_ringing_rope_tensions_far_below_the_noise(db):
+    """Discovery compares the model with the record through Catmull-Rom interpolation from a uniform simulation
+    grid.  On the shortest regular wave with the reference study's truth (drag and friction, no fudge damping) the
+    ropes ring near 15 Hz; a noise-free record evaluated at its own parameters then misfits by the grid's
+    interpolation error alone: 4.6e-3 from a 200 Hz grid (discovery's former default, a 2.5-standard-error bias
+    in a fitted drag coefficient), 7.0e-4 from the default 400 Hz (0.2), against 0.05 for 5 % sensor noise."""
+    from fpvjax.discover import DiscoveryProblem, synthetic_run
+    from fpvjax.discover._eliminate import neutral_value
+    from fpvjax.discover._fit import heldout
+    from fpvjax.fit import DEFAULT_GRID_RATE
+
+    hidden = {"drag_surge": {"drag_coefficient": 2.0}, "pulley_friction": {"friction_force": 1.5e-3}}
+    # a lag that is no multiple of a grid step (at zero lag the 50 Hz tension samples sit on grid points, where the
+    # interpolation is exact)
+    run = synthetic_run("WR1", hidden, candidates=CANDIDATES, db=db, duration=DURATION, seed=20, noise_frac=0.0,
+                        tension_resolution=0.0, time_offset=-0.0088, params={"damping.quadratic.surge": 0.0})
+    problem = DiscoveryProblem([run], candidates=CANDIDATES, db=db)
+    assert problem.kernels[0].grid_dt == pytest.approx(1.0 / DEFAULT_GRID_RATE) and DEFAULT_GRID_RATE >= 400.0
+    x = problem.x0()
+    i = problem.names.index("damping.quadratic.surge")
+    x[i] = neutral_value(problem.params[i])
+    for name, value in (("effect.drag_surge.drag_coefficient", 2.0), ("effect.pulley_friction.friction_force", 1.5e-3)):
+        j = problem.names.index(name)
+        x[j] = problem.params[j].unconstrained(value)
+    held = heldout(problem, x, runs=[0])
+    assert held.error < 1.5e-3, held.error
+    assert held.offsets["WR1"] == pytest.approx(-0.0088, abs=2e-5)  # the offset search finds the record's lag
+
+
 def test_water_absorption_sinks_a_wall_sided_float_by_f_times_draft(array, db):
     """The absorbed water's weight f m g sinks the box by f m g / C33 = f d; the mass grows by f m."""
     from fpvjax.sim import case_model, force_elements, static_solve

@@ -25,7 +25,7 @@ from ..model import DEFAULT_MOORING, ParameterError
 from ..sim import SolverSettings
 from ._data import LOG, as_runs, prepare_run
 from ._residuals import Group, group_forward, group_jacobian, group_value_and_grad, welch_amplitude
-from ..fit import TIME_OFFSET_SCALE, CalibrationError, ParameterMap, RunKernel, make_fit_parameters, stack_runs
+from ..fit import DEFAULT_GRID_RATE, TIME_OFFSET_SCALE, CalibrationError, ParameterMap, RunKernel, make_fit_parameters, stack_runs
 
 LOSSES = ("time", "spectral", "statistics")
 #: The calibration's solver settings when none are given.  The simulation's numerical error must sit
@@ -108,7 +108,7 @@ class CalibrationProblem:
 
     def __init__(self, runs, fit, *, array=None, model=None, db=None, params=None, initial=None, bounds=None, transforms=None,
                  scales=None, channels=None, weights=None, loss="time", t_start=None, t_end=None, fit_time_offset=True,
-                 waves=None, cases_file=None, mooring=DEFAULT_MOORING, grid_rate=400.0, max_time_offset=0.1,
+                 waves=None, cases_file=None, mooring=DEFAULT_MOORING, grid_rate=DEFAULT_GRID_RATE, max_time_offset=0.1,
                  max_frequency=5.0, settings: SolverSettings | None = None):
         from ..array import default_array
         from ..hydro import load_database

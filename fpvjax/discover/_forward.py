@@ -26,7 +26,7 @@ import equinox as eqx
 import jax.numpy as jnp
 import numpy as np
 
-from ..fit import ParameterMap, RunKernel, predict, realised_model, residual, residual_jacobian, sensitivity
+from ..fit import DEFAULT_GRID_RATE, ParameterMap, RunKernel, predict, realised_model, residual, residual_jacobian, sensitivity
 from ..sim import SolverSettings
 from ._drive import bind_drive
 from ._library import apply_model_changes
@@ -38,7 +38,7 @@ kernel_sensitivity = eqx.filter_jit(sensitivity)
 residual_jacobian = eqx.filter_jit(residual_jacobian)
 
 
-def build_kernel(prep, model, load, drive, params, total_channels: int, all_channels, *, grid_rate: float = 200.0,
+def build_kernel(prep, model, load, drive, params, total_channels: int, all_channels, *, grid_rate: float = DEFAULT_GRID_RATE,
                  settings: SolverSettings | None = None) -> RunKernel:
     """The :class:`RunKernel` of a prepared run (:func:`fpvjax.calibrate._data.prepare_run`).
 

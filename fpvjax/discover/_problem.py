@@ -24,7 +24,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ..calibrate._data import as_runs, prepare_run
-from ..fit import TIME_OFFSET_SCALE, CalibrationError, FitParameter, make_fit_parameters
+from ..fit import DEFAULT_GRID_RATE, TIME_OFFSET_SCALE, CalibrationError, FitParameter, make_fit_parameters
 from ..sim import SolverSettings, check_result
 from ..sim import SimulationError
 from ._drive import case_drive
@@ -65,12 +65,12 @@ class DiscoveryProblem:
         array, db: the array and its database (default: the reference 3x2).
         channels: channel names per run (default: :func:`informative_channels`).
         t_start: fitted window start [s] (default: one wave period; 0 for a decay).
-        grid_rate: simulation output rate [Hz] (default 200).
+        grid_rate: simulation output rate [Hz] (default :data:`fpvjax.fit.DEFAULT_GRID_RATE`, 400, as calibration).
         settings: solver settings.
     """
 
     def __init__(self, train, holdout=(), *, candidates=None, fit=("damping.quadratic.surge",), array=None, db=None,
-                 channels=None, t_start=None, grid_rate: float = 200.0, settings: SolverSettings | None = None,
+                 channels=None, t_start=None, grid_rate: float = DEFAULT_GRID_RATE, settings: SolverSettings | None = None,
                  min_relative_spread: float = 0.05, extra_effects=()):
         from ..array import default_array
         from ..calibrate._data import model_channel_names

@@ -17,6 +17,7 @@ enough for them and for custom optimisers, but not part of the user API:
 """
 
 from ._kernel import (
+    DEFAULT_GRID_RATE as DEFAULT_GRID_RATE,
     RunKernel as RunKernel,
     best_offset as best_offset,
     catmull_rom as catmull_rom,

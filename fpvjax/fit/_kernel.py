@@ -38,6 +38,13 @@ from ..sim import SolverSettings, channels as simulate_channels
 from ._rounding import DITHERED, expected_rounding
 from ._transforms import ParameterMap
 
+#: The simulation grid rate [Hz] calibration and discovery interpolate from when none is given.  The
+#: floats' yaw and the rope tensions carry rope-mode content near 15 Hz; Catmull-Rom interpolation's
+#: error falls as the fourth power of the grid step, and from a 200 Hz grid it is a few per cent on
+#: ringing rope tensions (docs/discovery-honesty.md, "Discovery's grid rate").  The rate does not change
+#: the solver's steps, only the points saved.
+DEFAULT_GRID_RATE = 400.0
+
 
 class RunKernel(eqx.Module):
     """One run ready for the compiled residual (S streams of channels sharing their sample times).
