@@ -237,8 +237,8 @@ def test_the_default_grid_interpolates_ringing_rope_tensions_far_below_the_noise
     """Discovery compares the model with the record through Catmull-Rom interpolation from a uniform simulation
     grid.  On the shortest regular wave with the reference study's truth (drag and friction, no fudge damping) the
     ropes ring near 15 Hz; a noise-free record evaluated at its own parameters then misfits by the grid's
-    interpolation error alone: 4.6e-3 from a 200 Hz grid (discovery's former default, a 2.5-standard-error bias
-    in a fitted drag coefficient), 7.0e-4 from the default 400 Hz (0.2), against 0.05 for 5 % sensor noise."""
+    interpolation error alone: 4.9e-3 from a 200 Hz grid (discovery's former default, a 2.5-standard-error bias
+    in a fitted drag coefficient), 7.3e-4 from the default 400 Hz (0.2), against 0.05 for 5 % sensor noise."""
     from fpvjax.discover import DiscoveryProblem, synthetic_run
     from fpvjax.discover._eliminate import neutral_value
     from fpvjax.discover._fit import heldout
