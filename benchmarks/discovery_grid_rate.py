@@ -24,12 +24,12 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "benchmarks"))
 RESULTS = ROOT / "benchmarks" / "results" / "discovery_grid_rate.json"
 RATES = (200.0, 400.0, 800.0)
-#: ``CASE+reference``: the reference study's truth (viscous surge drag and pulley friction, no fudge damping), whose
-#: undamped ropes ring near 15 Hz on the short waves.
 #: The record's lag [s] behind the wave (given to the residual, not fitted).  Not a multiple of any grid step: at
 #: zero lag the 50 Hz tension samples fall on every grid point of a 200 Hz grid and the interpolation is exact
 #: there, which hides its error on exactly the channels that ring.
 LAG = -0.0073
+#: ``CASE+reference``: the reference study's truth (viscous surge drag and pulley friction, no fudge damping), whose
+#: undamped ropes ring near 15 Hz on the short waves.
 REFERENCE_TRUTH = {"drag_surge": {"drag_coefficient": 2.0}, "pulley_friction": {"friction_force": 1.5e-3}}
 
 
@@ -40,6 +40,7 @@ def main(argv=None) -> int:
     from _machine import loadavg, machine_info
 
     from fpvjax.discover import DiscoveryProblem, synthetic_run
+    from fpvjax.discover._eliminate import neutral_value
     from fpvjax.discover._locate import channel_residuals, family
     from fpvjax.fit import TIME_OFFSET_SCALE
 
@@ -64,8 +65,6 @@ def main(argv=None) -> int:
             x = p.x0()
             x[p.offset_index(0)] = LAG / TIME_OFFSET_SCALE  # the record's own lag: no offset fit
             if truth:  # the truth's own parameters: the effects at their values, the fudge damping off
-                from fpvjax.discover._eliminate import neutral_value
-
                 i = p.names.index("damping.quadratic.surge")
                 x[i] = neutral_value(p.params[i])
                 for effect, values in hidden.items():

@@ -127,8 +127,8 @@ def residual_group(sim, taus, group: Group):
 def best_offsets(sim, group: Group, limit: float, n_grid: int):
     r"""Each run's time offset minimising its time misfit over :math:`[-\text{limit}, \text{limit}]`, (R,)
     (:func:`fpvjax.fit.best_offset`: a grid, then Gauss-Newton on the interpolation; no solve)."""
-    # Run after run (lax.map): under vmap the runs' batched sample times turn every interpolation gather into a
-    # batched one, ten times slower on a CPU (1.7 s against 0.16 s for one 6 s WR3 run).
+    # Run after run (lax.map): under vmap the runs' batched sample times make every interpolation gather a batched
+    # one, which runs about ten times slower on a CPU.
     return jax.lax.map(lambda sk: best_offset(sk[0], sk[1], 0.0, limit, n_grid), (sim, group.runs))
 
 

@@ -129,7 +129,8 @@ def stream_residuals(pred, kernel: RunKernel) -> tuple:
 def recorded(x, step, s):
     """The value a sensor records for the model value ``x`` (C, n): the expected rounding where ``step`` (C, 1) says a
     channel is rounded coarser than its noise, ``x`` itself otherwise.  A stream with no such channel skips the
-    rounding's normal integrals under ``lax.cond`` (they are most of the cost of the offset search's misfit grid)."""
+    rounding's normal integrals under ``lax.cond``: evaluated at every point of the offset search's grid, they are
+    most of its cost."""
     on = jnp.any((step > 0) & (s < DITHERED))
     return jax.lax.cond(on, lambda: expected_rounding(x, step, s), lambda: x)
 
@@ -148,8 +149,8 @@ def best_offset(sim, kernel: RunKernel, center, span: float, n_grid: int, steps:
     """
     sim = jax.lax.stop_gradient(sim)
     grid = center + jnp.linspace(-span, span, n_grid)
-    # One grid point after another (lax.map): vmapped, the interpolation's gathers for every point at once
-    # run several times slower on a CPU than the loop (0.16 s against 0.04 s for 201 points on a 6 s WR3 run).
+    # One grid point after another (lax.map): vmapped, the interpolation's gathers for every point at once run
+    # several times slower on a CPU than the loop.
     misfit = jax.lax.map(lambda d: jnp.sum(residual(sim, d, kernel) ** 2), grid)
     tau = grid[jnp.argmin(misfit)]
     h = 2.0 * span / max(n_grid - 1, 1)
