@@ -572,9 +572,9 @@ def test_effect_outside_the_library_is_not_claimed_and_the_learned_correction_he
 def test_reference_study_one_physical_model_beats_per_case_damping(db, proof_record):
     """Truth: viscous (Morison) surge drag and pulley friction, no fudge damping; the base model has one quadratic
     surge damping.  Both effects are named, the damping is dropped once the drag stands in its place (backward
-    elimination), both are recovered within 15 %, the held-out error is within 1.5x the noise floor, and per-case
-    quadratic damping fitted to each held-out case itself (an oracle) fits worse than the discovered model fitted
-    on other cases."""
+    elimination), both are recovered within 15 % and within 3 standard errors, the held-out error is within 1.5x
+    the noise floor, and per-case quadratic damping fitted to each held-out case itself (an oracle) fits worse
+    than the discovered model fitted on other cases."""
     from fpvjax.discover import DiscoveryProblem, discover, per_case_baseline, synthetic_run
 
     hidden = {"drag_surge": {"drag_coefficient": 2.0}, "pulley_friction": {"friction_force": 1.5e-3}}
@@ -594,6 +594,13 @@ def test_reference_study_one_physical_model_beats_per_case_damping(db, proof_rec
     assert abs(cd - 2.0) <= 0.15 * 2.0, cd
     friction = values["effect.pulley_friction.friction_force"]["value"]
     assert abs(friction - 1.5e-3) <= 0.15 * 1.5e-3, friction
+    # and within 3 of their reported standard errors: WR1's fit alone has a second basin (C_d 1.968), which held
+    # the joint fit at C_d 1.9685 +- 0.0082 (3.8 standard errors low, flagged with a Birge ratio of 17.7) until the
+    # runs were refitted from their consensus (consensus_restarts, consensus_refit)
+    for name, truth in (("drag_surge.drag_coefficient", 2.0), ("pulley_friction.friction_force", 1.5e-3)):
+        row = values[f"effect.{name}"]
+        assert abs(row["value"] - truth) <= 3.0 * row["std_error"], (name, row)
+    assert "birge_ratio" not in values["effect.drag_surge.drag_coefficient"], values  # one value on every run
     assert result.final["heldout_error"] <= 1.5 * NOISE_FLOOR, result.final["heldout_error"]
     assert result.final["heldout_error"] < 0.5 * baseline["error"], (result.final["heldout_error"], baseline)
     print(f"reference study: discovered {result.effects}, dropped {result.dropped}, C_d {cd:.4g}, friction "

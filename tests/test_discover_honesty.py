@@ -315,3 +315,65 @@ def test_a_flagged_effect_is_reported_with_the_runs_scatter_not_its_joint_standa
     assert "std_error_fit" not in table["effect.pulley_friction.friction_force"]  # the input is not changed
     # a ratio below 1 (runs that agree better than their errors) never shrinks the reported error
     assert spread_scaled(table, {"ropes.straight.stiffness": 0.5})["ropes.straight.stiffness"]["std_error"] == 0.4
+
+
+def _run_fit(values: dict, errors: dict, loss: float, rows: int = 1000):
+    from fpvjax.discover._fit import Fit
+
+    return Fit(x=np.zeros(4), active=[0, 1], residuals=np.zeros(rows), jacobian=np.zeros((rows, 4)),
+               block_id=np.zeros(rows, int), loss=loss, bic=0.0, n_model_params=1, values=dict(values),
+               std_errors=dict(errors))
+
+
+def test_leave_one_out_measures_each_run_against_the_others_mean():
+    """Run a's value 1.968 +- 0.0004 against b and c (2.000 +- 0.0017, 2.001 +- 0.0017): the others' inverse-variance
+    mean 2.0005 +- 0.0012, so z = 0.0325 / sqrt(0.0004^2 + 0.0012^2) = 26.6; b against the mean of a and c."""
+    from fpvjax.discover._stages import leave_one_out
+
+    fits = {0: _run_fit({"c": 1.968}, {"c": 4e-4}, 1.0), 1: _run_fit({"c": 2.000}, {"c": 1.7e-3}, 1.0),
+            2: _run_fit({"c": 2.001}, {"c": 1.7e-3}, 1.0)}
+    out = leave_one_out(fits, ["c"])
+    assert out[0][0]["c"] == pytest.approx(2.0005)
+    assert out[0][1] == pytest.approx(0.0325 / np.sqrt(4e-4 ** 2 + 1.7e-3 ** 2 / 2), rel=1e-9)
+    w = np.array([1 / 4e-4 ** 2, 1 / 1.7e-3 ** 2])
+    mean_b = float(w @ [1.968, 2.001] / w.sum())
+    assert out[1][0]["c"] == pytest.approx(mean_b)
+    assert out[1][1] == pytest.approx(abs(2.000 - mean_b) / np.sqrt(1.7e-3 ** 2 + 1 / w.sum()), rel=1e-9)
+
+
+def test_a_run_far_from_the_others_is_refitted_from_their_mean_and_kept_only_in_another_basin(monkeypatch):
+    """Consensus restarts: every run more than RESTART_Z standard errors from the others' mean is refitted from that
+    mean, in the problem's coordinates (here all three: run a's tight wrong value pulls b's and c's reference too);
+    a refit is kept when its loss falls by more than one noise variance (loss / rows: run a, from another basin),
+    and discarded when it lands in the same minimum (b and c, a smaller fall); a run within RESTART_Z is left."""
+    from types import SimpleNamespace
+
+    from fpvjax.discover import _stages
+
+    class Param:
+        scale = 2.0
+
+        def unconstrained(self, value):
+            return value / self.scale
+
+    problem = SimpleNamespace(names=["c"], params=[Param()], labels=["a", "b", "c"], n_params=1,
+                              offset_index=lambda k: 1 + k)
+    fits = {0: _run_fit({"c": 1.968}, {"c": 4e-4}, 9.4e-4), 1: _run_fit({"c": 2.000}, {"c": 1.7e-3}, 6.5e-4),
+            2: _run_fit({"c": 2.001}, {"c": 1.7e-3}, 6.0e-4)}
+    falls = {0: 1.8e-4, 1: 5e-7, 2: 2e-8}  # one variance is loss / 998 rows: 9.4e-7, 6.5e-7, 6.0e-7
+    starts = {}
+
+    def refit(problem, active, x, bounded, iterations, runs=None, **_):
+        (k,) = runs
+        starts[k] = x[0] * Param.scale
+        return _run_fit({"c": 1.9997 if k == 0 else fits[k].values["c"]}, {"c": 4e-4}, fits[k].loss - falls[k])
+
+    monkeypatch.setattr(_stages, "bounded_fit", refit)
+    out = _stages.consensus_restarts(problem, fits, [0], [0], 4)
+    loo = _stages.leave_one_out(fits, ["c"])
+    assert starts == pytest.approx({k: loo[k][0]["c"] for k in fits}) and starts[0] == pytest.approx(2.0005)
+    assert out[0].restarted and out[0].values["c"] == 1.9997 and out[0].loss == pytest.approx(7.6e-4)
+    assert out[1] is fits[1] and out[2] is fits[2] and not fits[0].restarted
+    starts.clear()  # runs that agree (b and c within 3 standard errors of the others) are not refitted
+    agree = {k: _run_fit({"c": v}, {"c": 1.7e-3}, 6e-4) for k, v in enumerate((1.998, 2.000, 2.002))}
+    assert _stages.consensus_restarts(problem, agree, [0], [0], 4) == agree and not starts

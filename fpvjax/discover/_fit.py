@@ -132,7 +132,8 @@ class Fit:
         values, std_errors: {name: SI} of the freed model parameters; offsets: {run: s}.
         warnings: identifiability warnings; iterations; converged: the Gauss-Newton step fell below the tolerance
             in standard errors (:mod:`fpvjax.fit._lm`); stop_reason: what stopped it; step_se: the final
-            Gauss-Newton step's largest entry [standard errors].
+            Gauss-Newton step's largest entry [standard errors]; restarted: a per-run fit that a restart from the
+            other runs' consensus moved to a lower loss (:func:`~._stages.consensus_restarts`).
     """
 
     x: np.ndarray
@@ -151,6 +152,7 @@ class Fit:
     converged: bool = True
     stop_reason: str = ""
     step_se: float = math.nan
+    restarted: bool = False
 
     @property
     def error(self) -> float:

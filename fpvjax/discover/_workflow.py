@@ -30,7 +30,11 @@ The stages are functions of :mod:`._stages`; :func:`discover` runs them in order
    (10: "very strong" evidence, Kass & Raftery 1995); the held-out error must close at least
    ``min_gap_closed`` (25 %) of the gap between the current held-out error and the noise
    floor; and the candidate fitted on each training run alone must give values that agree
-   within their standard errors (chi-square, ``consistency_alpha``).  While the trial's residual
+   within their standard errors (chi-square, ``consistency_alpha``); a run whose values lie more
+   than ``RESTART_Z`` (3) standard errors from the other runs' is first refitted from their mean,
+   and the lower loss kept, so that a run's local minimum is not taken for an inconsistency
+   (:func:`~._stages.consensus_restarts`; when one moves, the recheck refits the final model from
+   the runs' consensus too, :func:`~._recheck.consensus_refit`).  While the trial's residual
    is not white, or its held-out error is still above ``DEFER_CONSISTENCY`` (2) noise floors,
    a second missing effect can pull
    the candidate's value differently on every run, so a failed consistency check is deferred
