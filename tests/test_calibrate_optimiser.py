@@ -199,3 +199,26 @@ def test_a_non_finite_start_is_refused():
 
     with pytest.raises(Exception, match="not finite.*Suggested solution"):
         levenberg_marquardt(Broken(), np.array([3.0, 0.5]))
+
+
+def test_a_first_stage_stops_on_its_updated_jacobian_and_the_next_fit_finishes_on_the_exact_one():
+    """Calibration's staged fit (a rounding stage continues the first): ``exact=False`` judges convergence on the
+    current Jacobian, exact or Broyden-updated, at a looser tolerance, and ends without refreshing it; the
+    continuation ends on the exact Jacobian at the one-stage fit's optimum (within 0.1 of its standard errors)."""
+    start = np.array([np.log(1.0), np.log(5.0), 0.0])
+    options = dict(max_iterations=60, profile=True, extend=True, broyden=True)
+    one = Sinusoid()
+    whole = levenberg_marquardt(one, start, **options)
+    two = Sinusoid()
+    first = levenberg_marquardt(two, start, exact=False, step_tolerance=3.0, **options)
+    after_first = dict(two.calls)
+    assert first.converged and 0.1 < first.step_se <= 3.0 and first.jacobian is None  # stopped on an updated Jacobian
+    second = levenberg_marquardt(two, first.x, **options)
+    assert second.converged and second.criterion == "standard-errors" and second.step_se <= 0.1
+    assert np.allclose(second.jacobian, two.full_jacobian(second.x))  # the end is exact again
+    s2 = whole.loss / (T.size - 3)
+    se = np.sqrt(s2 * np.diag(np.linalg.inv(whole.jacobian.T @ whole.jacobian)))
+    assert np.all(np.abs(second.x - whole.x) <= 0.1 * se), (second.x - whole.x) / se
+    # the first stage saved the iterations and the exact Jacobian that the tight criterion needs; a rounding stage
+    # changes the residual, so the continuation computes its own at the start anyway
+    assert after_first["jacobian"] < one.calls["jacobian"], (after_first, one.calls)

@@ -13,7 +13,7 @@ from ._optimise import METHODS, optimise
 from ._noise import uncertainty_report
 from ._problem import CalibrationProblem
 from ._result import CalibrationResult
-from ._rounding import model_rounding
+from ._rounding import model_rounding, quantised_channels
 from ..fit import CalibrationError, covariance
 
 LOG = logging.getLogger("fpvjax.calibrate")
@@ -86,16 +86,23 @@ def calibrate(runs, fit, *, method: str = "lm", progress: bool = False, measure_
         problem = CalibrationProblem(runs, fit, **kwargs)
     elif kwargs:
         raise CalibrationError(f"problem= given together with problem arguments {sorted(kwargs)}: give one or the other.")
-    outcome = optimise(problem, method, problem.x0, progress=progress, **options)
+    # A rounding stage may follow: the first fit's convergence is then judged on its current Jacobian, exact or
+    # updated, and it ends without an exact one, which the second fit computes at that point on its own residual
+    staged = rounding and not problem.rounding and method in ("lm", "gauss-newton") and bool(quantised_channels(problem))
+    first = {**options, "exact": False} if staged else options
+    outcome = optimise(problem, method, problem.x0, progress=progress, **first)
     left = options.get("max_iterations", math.inf) - outcome.iterations  # one iteration budget for both stages
+    more = {**options, "max_iterations": int(max(left, 0))} if "max_iterations" in options else options
     if rounding and outcome.predictions and not problem.rounding and left >= 1:
         found = [f for f in model_rounding(problem, outcome.predictions) if f["modelled"]]
         if found:
             LOG.info("%d channel(s) recorded in steps coarser than their noise (e.g. %s: steps of %.3g, noise %.2f "
                      "steps): fitting on against their expected recorded values", len(found), found[0]["channel"],
                      found[0]["step"], found[0]["relative_noise"])
-            more = {**options, "max_iterations": int(left)} if "max_iterations" in options else options
             outcome = _joined(outcome, optimise(problem, method, outcome.x, progress=progress, **more))
+            staged = False
+    if staged:  # no rounding to model after all (or no iterations left): finish on the exact criterion and Jacobian
+        outcome = _joined(outcome, optimise(problem, method, outcome.x, progress=progress, **more))
     if measure_cost:
         problem.measure_costs(outcome.x)
     return _result(problem, outcome, method, time.perf_counter() - t0)

@@ -14,6 +14,21 @@ from ..fit._rounding import DITHERED, rounding_noise
 from ._noise import quantisation_step
 
 
+def quantised_channels(problem) -> list[tuple[str, str]]:
+    """(run, channel) of every fitted channel of ``problem`` whose record sits on a lattice (a rounding stage may
+    follow the first fit: :func:`model_rounding` decides, from the fit's residual, which of them it models)."""
+    out = []
+    for group, runs in zip(problem.groups, problem.group_runs):
+        for k in runs:
+            prep = problem.preps[k]
+            for idx in group.streams:
+                for c in idx:
+                    name = group.channels[c]
+                    if quantisation_step(prep.y[name][prep.mask[name]]):
+                        out.append((prep.label, name))
+    return out
+
+
 def model_rounding(problem, predictions: dict) -> list[dict]:
     """Model the rounding of every channel of ``problem`` recorded in steps coarser than its noise.
 

@@ -64,6 +64,11 @@ step is (more than one: the simulation's numerical error, not the data's noise, 
 fit - a noise-free record, or solver tolerances too loose for the record's length).
 Other stops: ``max_iterations``; a loss below 1e-30 (an exact fit).  The outcome carries
 the criterion, the final step in standard errors and the relative offset.
+
+Stages: a fit that another continues on another residual (calibration's rounding stage)
+passes ``exact=False``: its convergence is judged on the current Jacobian, exact or updated,
+and it ends without refreshing it; the continuing fit computes the exact one of its own
+residual at that point anyway.
 """
 
 from __future__ import annotations
@@ -354,11 +359,12 @@ class _Run:
 
 def levenberg_marquardt(problem, x0, *, max_iterations=30, step_tolerance=0.1, gauss_newton=False, progress=False,
                         max_rejections=8, max_step=1.0, profile=False, extend=False, max_extend=4.0, broyden=False,
-                        stall_steps=3) -> Outcome:
+                        stall_steps=3, exact=True) -> Outcome:
     """Levenberg-Marquardt (module doc) from ``x0``; ``profile``, ``extend`` and ``broyden`` switch on the accelerations.
 
     ``step_tolerance``: the convergence threshold on the Gauss-Newton step [standard errors];
-    ``stall_steps``: accepted steps in a row each under half the Gauss-Newton step that count as a stall.
+    ``stall_steps``: accepted steps in a row each under half the Gauss-Newton step that count as a stall;
+    ``exact``: judge convergence, and end, on the exact Jacobian (False: a stage another fit continues, module doc).
     """
     if not (isinstance(step_tolerance, (int, float)) and step_tolerance > 0):
         raise ValueError(f"step_tolerance must be a number of standard errors > 0, got {step_tolerance!r}. "
@@ -381,10 +387,10 @@ def levenberg_marquardt(problem, x0, *, max_iterations=30, step_tolerance=0.1, g
     def converged_here() -> bool:
         nonlocal report
         report = gauss_newton_report(state.jp, state.r)
-        if report[1] <= step_tolerance and report[2] <= step_tolerance and not state.fresh:
+        if exact and report[1] <= step_tolerance and report[2] <= step_tolerance and not state.fresh:
             run.refresh()  # judge convergence on the exact Jacobian
             report = gauss_newton_report(state.jp, state.r)
-        return state.fresh and report[1] <= step_tolerance and report[2] <= step_tolerance
+        return (state.fresh or not exact) and report[1] <= step_tolerance and report[2] <= step_tolerance
 
     report = gauss_newton_report(state.jp, state.r)
     try:
@@ -433,7 +439,7 @@ def levenberg_marquardt(problem, x0, *, max_iterations=30, step_tolerance=0.1, g
             bar.update(it, state.loss, state.x)
     finally:
         bar.close()
-    if state.jac is None:  # the last steps were chord steps: the exact Jacobian for the uncertainty
+    if state.jac is None and exact:  # the last steps were chord steps: the exact Jacobian for the uncertainty
         run.refresh()
         report = gauss_newton_report(state.jp, state.r)
     out.step_se, out.relative_offset = float(report[1]), float(report[2])
