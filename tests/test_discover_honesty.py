@@ -328,7 +328,7 @@ def _run_fit(values: dict, errors: dict, loss: float, rows: int = 1000):
 def test_leave_one_out_measures_each_run_against_the_others_mean():
     """Run a's value 1.968 +- 0.0004 against b and c (2.000 +- 0.0017, 2.001 +- 0.0017): the others' inverse-variance
     mean 2.0005 +- 0.0012, so z = 0.0325 / sqrt(0.0004^2 + 0.0012^2) = 26.6; b against the mean of a and c."""
-    from fpvjax.discover._stages import leave_one_out
+    from fpvjax.discover._consensus import leave_one_out
 
     fits = {0: _run_fit({"c": 1.968}, {"c": 4e-4}, 1.0), 1: _run_fit({"c": 2.000}, {"c": 1.7e-3}, 1.0),
             2: _run_fit({"c": 2.001}, {"c": 1.7e-3}, 1.0)}
@@ -348,7 +348,7 @@ def test_a_run_far_from_the_others_is_refitted_from_their_mean_and_kept_only_in_
     and discarded when it lands in the same minimum (b and c, a smaller fall); a run within RESTART_Z is left."""
     from types import SimpleNamespace
 
-    from fpvjax.discover import _stages
+    from fpvjax.discover import _consensus
 
     class Param:
         scale = 2.0
@@ -368,12 +368,12 @@ def test_a_run_far_from_the_others_is_refitted_from_their_mean_and_kept_only_in_
         starts[k] = x[0] * Param.scale
         return _run_fit({"c": 1.9997 if k == 0 else fits[k].values["c"]}, {"c": 4e-4}, fits[k].loss - falls[k])
 
-    monkeypatch.setattr(_stages, "bounded_fit", refit)
-    out = _stages.consensus_restarts(problem, fits, [0], [0], 4)
-    loo = _stages.leave_one_out(fits, ["c"])
+    monkeypatch.setattr(_consensus, "bounded_fit", refit)
+    out = _consensus.consensus_restarts(problem, fits, [0], [0], 4)
+    loo = _consensus.leave_one_out(fits, ["c"])
     assert starts == pytest.approx({k: loo[k][0]["c"] for k in fits}) and starts[0] == pytest.approx(2.0005)
     assert out[0].restarted and out[0].values["c"] == 1.9997 and out[0].loss == pytest.approx(7.6e-4)
     assert out[1] is fits[1] and out[2] is fits[2] and not fits[0].restarted
     starts.clear()  # runs that agree (b and c within 3 standard errors of the others) are not refitted
     agree = {k: _run_fit({"c": v}, {"c": 1.7e-3}, 6e-4) for k, v in enumerate((1.998, 2.000, 2.002))}
-    assert _stages.consensus_restarts(problem, agree, [0], [0], 4) == agree and not starts
+    assert _consensus.consensus_restarts(problem, agree, [0], [0], 4) == agree and not starts

@@ -14,19 +14,24 @@ from ..fit._rounding import DITHERED, rounding_noise
 from ._noise import quantisation_step
 
 
+def _on_lattice(problem, group, runs):
+    """(run position j in the group, stream s, channel position ci, prepared run, channel, step q) of every fitted
+    channel of one group whose record sits on a lattice (:func:`~._noise.quantisation_step`)."""
+    for j, k in enumerate(runs):
+        prep = problem.preps[k]
+        for s, idx in enumerate(group.streams):
+            for ci, c in enumerate(idx):
+                name = group.channels[c]
+                q = quantisation_step(prep.y[name][prep.mask[name]])
+                if q:
+                    yield j, s, ci, prep, name, q
+
+
 def quantised_channels(problem) -> list[tuple[str, str]]:
     """(run, channel) of every fitted channel of ``problem`` whose record sits on a lattice (a rounding stage may
     follow the first fit: :func:`model_rounding` decides, from the fit's residual, which of them it models)."""
-    out = []
-    for group, runs in zip(problem.groups, problem.group_runs):
-        for k in runs:
-            prep = problem.preps[k]
-            for idx in group.streams:
-                for c in idx:
-                    name = group.channels[c]
-                    if quantisation_step(prep.y[name][prep.mask[name]]):
-                        out.append((prep.label, name))
-    return out
+    return [(prep.label, name) for group, runs in zip(problem.groups, problem.group_runs)
+            for _, _, _, prep, name, _ in _on_lattice(problem, group, runs)]
 
 
 def model_rounding(problem, predictions: dict) -> list[dict]:
@@ -42,21 +47,16 @@ def model_rounding(problem, predictions: dict) -> list[dict]:
     for gi, (group, runs) in enumerate(zip(problem.groups, problem.group_runs)):
         steps = [np.array(x) for x in group.runs.round_step]
         noise = [np.array(x) for x in group.runs.round_noise]
-        for j, k in enumerate(runs):
-            prep = problem.preps[k]
-            for s, idx in enumerate(group.streams):
-                for ci, c in enumerate(idx):
-                    name = group.channels[c]
-                    m = prep.mask[name]
-                    q = quantisation_step(prep.y[name][m])
-                    if not q or name not in predictions.get(prep.label, {}):
-                        continue
-                    sigma = rounding_noise(prep.y[name][m], predictions[prep.label][name][1][m], q)
-                    rel = sigma / q
-                    modelled = bool(np.isfinite(rel) and rel < DITHERED)
-                    steps[s][j, ci, 0], noise[s][j, ci, 0] = (q, rel) if modelled else (0.0, 0.0)
-                    found.append({"run": prep.label, "channel": name, "step": q, "noise_sigma": sigma,
-                                  "relative_noise": rel, "modelled": modelled})
+        for j, s, ci, prep, name, q in _on_lattice(problem, group, runs):
+            if name not in predictions.get(prep.label, {}):
+                continue
+            m = prep.mask[name]
+            sigma = rounding_noise(prep.y[name][m], predictions[prep.label][name][1][m], q)
+            rel = sigma / q
+            modelled = bool(np.isfinite(rel) and rel < DITHERED)
+            steps[s][j, ci, 0], noise[s][j, ci, 0] = (q, rel) if modelled else (0.0, 0.0)
+            found.append({"run": prep.label, "channel": name, "step": q, "noise_sigma": sigma,
+                          "relative_noise": rel, "modelled": modelled})
         runs_new = eqx.tree_at(lambda r: (r.round_step, r.round_noise), group.runs,
                                (tuple(jnp.asarray(x) for x in steps), tuple(jnp.asarray(x) for x in noise)))
         problem.groups[gi] = eqx.tree_at(lambda g: g.runs, group, runs_new)

@@ -40,6 +40,7 @@ import numpy as np
 
 from ..fit import TIME_OFFSET_SCALE, best_offset, covariance, levenberg_marquardt, residual
 from ..sim import SimulationError
+from ._admissible import BoundedView, candidate_bounds, start_inside
 
 LOG = logging.getLogger("fpvjax.discover")
 
@@ -133,7 +134,7 @@ class Fit:
         warnings: identifiability warnings; iterations; converged: the Gauss-Newton step fell below the tolerance
             in standard errors (:mod:`fpvjax.fit._lm`); stop_reason: what stopped it; step_se: the final
             Gauss-Newton step's largest entry [standard errors]; restarted: a per-run fit that a restart from the
-            other runs' consensus moved to a lower loss (:func:`~._stages.consensus_restarts`).
+            other runs' consensus moved to a lower loss (:func:`~._consensus.consensus_restarts`).
     """
 
     x: np.ndarray
@@ -193,6 +194,24 @@ def fit(problem, active, x_start, *, max_iterations: int = 8, step_tolerance: fl
     result = finish(problem, x, sub.active, r, jac, iterations=out.iterations, runs=runs)
     result.converged, result.stop_reason, result.step_se = bool(out.converged), out.reason, out.step_se
     return result
+
+
+def bounded_fit(problem, active, x, bounded, iterations: int, progress: bool = False, runs=None, fresh=()):
+    """A fit of entries ``active`` from the problem vector ``x`` with the candidate entries ``bounded`` fitted through
+    their bounded transforms (entries ``fresh``, just added, are first moved inside their ranges); returned in the
+    problem's own coordinates (x, Jacobian columns), values and standard errors physical."""
+    bounds = candidate_bounds(problem, list(bounded))
+    view = BoundedView(problem, bounds)
+    x = start_inside(problem, {i: bounds[i] for i in fresh}, x)
+    f = fit(view, list(active), view.from_problem(x), max_iterations=iterations, progress=progress, runs=runs)
+    z = f.x
+    jac = np.array(f.jacobian)
+    for i in bounds:
+        d = view.dudz(z, i)
+        if d > 1e-300:
+            jac[:, i] /= d
+    f.x, f.jacobian = view.to_problem(z), jac
+    return f
 
 
 def finish(problem, x, active, r, jac, iterations: int = 0, runs=None) -> Fit:

@@ -4,16 +4,13 @@ judged again with the complete model, kept (flagged, when it stands on the runs'
 
 from __future__ import annotations
 
-import math
 from dataclasses import replace
-
-import numpy as np
 
 from ..sim import SimulationError
 from ._admissible import consistency, spread_verdict
-from ._fit import heldout
-from ._stages import (LOG, Score, State, Trial, bounded_fit, fit_on_bounded, floor_of, per_run_fits, per_run_values,
-                      refit_pinned, signature_of)
+from ._consensus import inverse_variance_mean, per_run_fits, per_run_values
+from ._fit import bounded_fit, heldout
+from ._stages import LOG, Score, State, Trial, fit_on_bounded, floor_of, refit_pinned, signature_of
 
 
 def consensus_refit(problem, state: State, fits: dict, iterations: int, progress: bool = False) -> State | None:
@@ -27,12 +24,9 @@ def consensus_refit(problem, state: State, fits: dict, iterations: int, progress
     model = [i for i in state.current.active if i < problem.n_params]
     x = state.current.x.copy()
     for i in model:
-        n = problem.names[i]
-        pairs = [(f.values[n], f.std_errors.get(n, math.nan)) for f in fits.values() if n in f.values]
-        pairs = [(v, s) for v, s in pairs if math.isfinite(v) and math.isfinite(s) and s > 0]
-        if pairs:
-            w = np.array([1.0 / s ** 2 for _, s in pairs])
-            x[i] = problem.params[i].unconstrained(float(np.sum(w * np.array([v for v, _ in pairs])) / np.sum(w)))
+        pooled = inverse_variance_mean(fits.values(), problem.names[i])
+        if pooled is not None:
+            x[i] = problem.params[i].unconstrained(pooled[0])
     try:
         f = fit_on_bounded(problem, bounded_fit(problem, state.current.active, x, state.bounded, iterations, progress),
                            state.bounded, iterations, progress)
@@ -50,7 +44,7 @@ def consensus_refit(problem, state: State, fits: dict, iterations: int, progress
 def recheck(problem, state: State, steps: list, alpha: float, iterations: int, progress: bool = False,
             drops: list = ()):
     """After the forward selection: each effect added with its consistency deferred, or whose per-run fits needed a
-    restart from the runs' consensus (:func:`~._stages.consensus_restarts`), is fitted on each training run again
+    restart from the runs' consensus (:func:`~._consensus.consensus_restarts`), is fitted on each training run again
     with the final model, every other effect in it; when a run's fit moves to another basin, the final model is
     first refitted from the runs' consensus (:func:`consensus_refit`).  All of them are judged before any is
     withdrawn, so that withdrawing one never leaves its partner to be judged without it.  One whose per-run values
@@ -72,7 +66,7 @@ def recheck(problem, state: State, steps: list, alpha: float, iterations: int, p
             state = moved
             final = Trial(Score(step.effect, {}, 0.0, 0.0, 0.0), extra, state.current, state.held, state.err)
             fits = per_run_fits(problem, final, iterations)
-        cons = consistency(per_run_values(problem, final, iterations, fits))
+        cons = consistency(per_run_values(problem, final, fits))
         checks["consistency_final"] = cons
         LOG.info("recheck: %s across training runs with the final model: chi2 %.3g on %d dof, p = %.2g; per run %s",
                  step.effect, cons["chi2"], cons["dof"], cons["p_value"], cons["per_run"])

@@ -22,9 +22,10 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..sim import SimulationError
-from ._admissible import BoundedView, candidate_bounds, consistency, gap_closed, noise_floor, start_inside, verdict
+from ._admissible import candidate_bounds, consistency, gap_closed, noise_floor, verdict
+from ._consensus import per_run_fits, per_run_values
 from ._eliminate import Drop, eliminate, neutral_value, stays_out
-from ._fit import fit, fit_on, heldout, information
+from ._fit import bounded_fit, fit, fit_on, heldout, information
 from ._locate import describe, signature
 
 LOG = logging.getLogger("fpvjax.discover")
@@ -179,24 +180,6 @@ def screen(problem, current, held, remaining) -> list[Score]:
     return sorted(scores, key=key)
 
 
-def bounded_fit(problem, active, x, bounded, iterations: int, progress: bool = False, runs=None, fresh=()):
-    """A fit of entries ``active`` from the problem vector ``x`` with the candidate entries ``bounded`` fitted through
-    their bounded transforms (entries ``fresh``, just added, are first moved inside their ranges); returned in the
-    problem's own coordinates (x, Jacobian columns), values and standard errors physical."""
-    bounds = candidate_bounds(problem, list(bounded))
-    view = BoundedView(problem, bounds)
-    x = start_inside(problem, {i: bounds[i] for i in fresh}, x)
-    f = fit(view, list(active), view.from_problem(x), max_iterations=iterations, progress=progress, runs=runs)
-    z = f.x
-    jac = np.array(f.jacobian)
-    for i in bounds:
-        d = view.dudz(z, i)
-        if d > 1e-300:
-            jac[:, i] /= d
-    f.x, f.jacobian = view.to_problem(z), jac
-    return f
-
-
 def fit_on_bounded(problem, current, bounded, iterations: int, progress: bool = False):
     """One more round for a fit that stopped at its iteration limit (every candidate is judged against a finished
     current model: left unfinished, each candidate's fit would claim the rest of the current fit's gain)."""
@@ -320,96 +303,6 @@ def refine(problem, state: State, ranking, *, n_refine: int, refine_band: float,
     return sorted(trials, key=lambda t: t.err)
 
 
-def per_run_fits(problem, trial: Trial, iterations: int) -> dict:
-    """{run index: Fit}: the trial's model refitted on each training run alone, a run that disagrees with the
-    others refitted again from their consensus (:func:`consensus_restarts`).
-
-    Every model parameter the trial's fit frees (the base parameters, the effects already in the model and the
-    candidate's) is freed again with that run's offset, so each candidate value carries its marginal standard error:
-    holding a correlated effect at its joint value instead makes the candidate absorb what that effect would take on
-    the run, and its per-run values then disagree for a model that is right (a hidden drag and friction together:
-    chi2 369 with the drag held)."""
-    model = [i for i in trial.fit.active if i < problem.n_params]
-    model += [i for i in trial.extra if i not in model]
-    effects = {i for idx in problem.candidate_index.values() for i in idx}
-    bounded = [i for i in model if i in effects]
-    fits = {}
-    for k in problem.train_runs:
-        try:
-            fits[k] = bounded_fit(problem, model + [problem.offset_index(k)], trial.fit.x, bounded, iterations, runs=[k])
-        except SimulationError:
-            continue
-    return consensus_restarts(problem, fits, model, bounded, iterations)
-
-
-def per_run_values(problem, trial: Trial, iterations: int, fits: dict | None = None) -> dict:
-    """{run label: {parameter: (value, std_error)}} of the trial's parameters from :func:`per_run_fits`."""
-    fits = per_run_fits(problem, trial, iterations) if fits is None else fits
-    names = [problem.names[i] for i in trial.extra]
-    return {problem.labels[k]: {n: (f.values[n], f.std_errors.get(n, math.nan)) for n in names} for k, f in fits.items()}
-
-
-#: A run's fitted model parameter this many combined standard errors from the inverse-variance mean of the other
-#: runs' is refitted from that mean (:func:`consensus_restarts`).
-RESTART_Z = 3.0
-
-
-def leave_one_out(fits: dict, names) -> dict:
-    """{run index: ({parameter: inverse-variance mean of the other runs' values}, largest |z| of the run's values
-    against those means)}, from per-run fits ``fits`` ({run index: Fit}) over the parameters ``names``."""
-    out = {}
-    for k, f in fits.items():
-        means, z = {}, 0.0
-        for n in names:
-            others = [(g.values[n], g.std_errors.get(n, math.nan)) for j, g in fits.items() if j != k]
-            others = [(v, s) for v, s in others if math.isfinite(v) and math.isfinite(s) and s > 0]
-            if not others:
-                continue
-            w = np.array([1.0 / s ** 2 for _, s in others])
-            means[n] = float(np.sum(w * np.array([v for v, _ in others])) / np.sum(w))
-            se = math.sqrt(f.std_errors.get(n, math.nan) ** 2 + 1.0 / float(np.sum(w)))
-            if math.isfinite(se) and se > 0:
-                z = max(z, abs(f.values[n] - means[n]) / se)
-        out[k] = (means, z)
-    return out
-
-
-def consensus_restarts(problem, fits: dict, model: list, bounded: list, iterations: int) -> dict:
-    """Per-run fits ``fits`` ({run index: Fit}), each run whose values lie more than :data:`RESTART_Z` combined
-    standard errors from the other runs' mean refitted once more from that mean; the lower loss kept.
-
-    One run's fit can stop in a local minimum of its own (the loss in a coefficient and the run's time offset
-    together has more than one basin where rope tensions ring): in the reference study WR1's drag coefficient,
-    refitted from the joint model, stopped at 1.968 (offset -9.71 ms, loss 9.37e-4) while WR4 and WR7 gave 2.000;
-    from 2.0 it reached 1.999 (offset -8.69 ms, loss 7.65e-4, lower).  A disagreement that a restart removes is a
-    basin, not physics; one that survives it is what :func:`~._admissible.consistency` tests."""
-    if len(fits) < 2:
-        return fits
-    names = [problem.names[i] for i in model]
-    out = dict(fits)
-    for k, (means, z) in leave_one_out(fits, names).items():
-        if z <= RESTART_Z or len(means) < len(names):
-            continue
-        x = fits[k].x.copy()
-        for i, n in zip(model, names):
-            x[i] = problem.params[i].unconstrained(means[n])
-        try:
-            again = bounded_fit(problem, model + [problem.offset_index(k)], x, bounded, iterations, runs=[k])
-        except SimulationError:
-            continue
-        # another basin only when the loss falls by more than one noise variance (a chi-square of 1): a restart that
-        # lands in the same minimum differs from it by the optimiser's tolerance alone
-        variance = fits[k].loss / max(fits[k].residuals.size - len(model) - 1, 1)
-        better = again.loss < fits[k].loss - variance
-        LOG.info("consistency: %s refitted from the other runs' mean (%.1f standard errors away): loss %.6g -> %.6g"
-                 "%s", problem.labels[k], z, fits[k].loss, again.loss,
-                 " (kept: another basin)" if better else " (the same minimum or higher; discarded)")
-        if better:
-            out[k] = again
-            again.restarted = True
-    return out
-
-
 def check_trial(problem, state: State, trial: Trial, *, min_gain: float, min_gap_closed: float, min_delta_bic: float,
                 consistency_alpha: float, iterations: int) -> dict:
     """The judge's checks of one trial (module doc); ``checks["accepted"]`` and ``checks["reason"]``."""
@@ -434,7 +327,7 @@ def check_trial(problem, state: State, trial: Trial, *, min_gain: float, min_gap
         reason = ""
         if len(problem.train_runs) >= 2:
             fits = per_run_fits(problem, trial, iterations)
-            cons = consistency(per_run_values(problem, trial, iterations, fits))
+            cons = consistency(per_run_values(problem, trial, fits))
             checks["consistency"] = cons
             restarted = [problem.labels[k] for k, f in fits.items() if f.restarted]
             if restarted:  # the joint fit may sit in the basin those runs left: the recheck refits it from the runs

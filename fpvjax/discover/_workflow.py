@@ -33,7 +33,7 @@ The stages are functions of :mod:`._stages`; :func:`discover` runs them in order
    within their standard errors (chi-square, ``consistency_alpha``); a run whose values lie more
    than ``RESTART_Z`` (3) standard errors from the other runs' is first refitted from their mean,
    and the lower loss kept, so that a run's local minimum is not taken for an inconsistency
-   (:func:`~._stages.consensus_restarts`; when one moves, the recheck refits the final model from
+   (:func:`~._consensus.consensus_restarts`; when one moves, the recheck refits the final model from
    the runs' consensus too, :func:`~._recheck.consensus_refit`).  While the trial's residual
    is not white, or its held-out error is still above ``DEFER_CONSISTENCY`` (2) noise floors,
    a second missing effect can pull
