@@ -24,6 +24,7 @@ from dataclasses import dataclass
 from typing import Any, Callable
 
 import equinox as eqx
+import jax
 import jax.numpy as jnp
 
 
@@ -75,6 +76,15 @@ class ForceElement(eqx.Module):
         line returns its static shape for those fairlead positions."""
         return None
 
+    def jacobian(self, t, q, v, state, model):
+        """The derivatives of this element's generalised force with respect to the floats' coordinates and
+        velocities at fixed element state: ``(dF/dq, dF/dv)``, each (nbody, 6, nbody, 6), or None.
+
+        None (the default) makes :class:`fpvjax.sim.ModelLinearisation` take them by ``jax.jacfwd`` over all
+        12 nbody coordinates and velocities.  An element that knows its coupling (a rope touches two floats, a
+        mooring line one) returns them for the cost of a few tangents (:func:`self_coupled_jacobian`)."""
+        return None
+
     @abc.abstractmethod
     def __call__(self, t, q, v, state, model):
         """Generalised force on every float and the element's state derivative.
@@ -103,3 +113,29 @@ class ForceElement(eqx.Module):
         (e.g. a fender whose edges went deeper than its stated penalty depth)."""
         return None
 
+
+
+def self_coupled_jacobian(force, q, v, *, velocity: bool = True):
+    """``(dF/dq, dF/dv)`` (nbody, 6, nbody, 6) of ``force(q, v) -> (nbody, 6)`` whose load on each float depends on
+    that float's own coordinates and velocities only (a mooring line, a wind or current load per float).
+
+    The Jacobian is then block diagonal, so one tangent per DOF seeded on every float at once gives all of it:
+    6 tangents (12 with ``velocity``) instead of 12 nbody.  ``velocity=False``: the force does not depend on v
+    (dF/dv is zero)."""
+    nb = q.shape[0]
+    eye = jnp.eye(6, dtype=q.dtype)
+    seeds = jnp.broadcast_to(eye[:, None, :], (6, nb, 6))  # tangent k: DOF k of every float
+
+    def along(dq, dv):
+        return jax.jvp(force, (q, v), (dq, dv))[1]
+
+    zero = jnp.zeros_like(seeds)
+    blocks_q = jax.vmap(along)(seeds, zero)  # (6 k, nb, 6 i): dF_{b,i}/dq_{b,k}
+    diag = jnp.eye(nb, dtype=q.dtype)[:, None, :, None]
+
+    def dense(blocks):
+        return diag * jnp.transpose(blocks, (1, 2, 0))[:, :, None, :]
+
+    dq = dense(blocks_q)
+    dv = dense(jax.vmap(along)(zero, seeds)) if velocity else jnp.zeros_like(dq)
+    return dq, dv

@@ -23,7 +23,7 @@ import jax
 import jax.numpy as jnp
 
 from ..array import ArrayDefinition, MooringLine
-from ._forces import ForceElement, Param
+from ._forces import ForceElement, Param, self_coupled_jacobian
 from ._kinematics import float_loads, float_points
 from ._line import LumpedLine, line_dynamics, make_line, static_shape
 
@@ -73,6 +73,10 @@ class LumpedMassMooring(ForceElement):
         acc, length_acc, force, _, lever = self._dynamics(q, v, state, model)
         out = float_loads(model.n_bodies, self.body, force, lever)
         return out, LineState(position=state.velocity, velocity=acc, length=state.length_rate, length_rate=length_acc)
+
+    def jacobian(self, t, q, v, state, model):
+        # at fixed node states each line pulls on its own float only (through the fairlead's position and velocity)
+        return self_coupled_jacobian(lambda q_, v_: self(t, q_, v_, state, model)[0], q, v)
 
     def tension(self, q, v, state, model):
         """Fairlead tension of every line (nl,) [N]: the magnitude of the line's force on the float."""

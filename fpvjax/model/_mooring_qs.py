@@ -36,7 +36,7 @@ import jax
 import jax.numpy as jnp
 
 from ..array import ArrayDefinition
-from ._forces import ForceElement, Param
+from ._forces import ForceElement, Param, self_coupled_jacobian
 from ._catenary import solve_catenary_spring
 from ._kinematics import float_loads, float_points, safe_norm
 from ._smooth import spring_tension, submerged_fraction
@@ -112,6 +112,10 @@ class QuasiStaticMooring(ForceElement):
     def __call__(self, t, q, v, state, model):
         force, lever = self._forces(q, model)
         return float_loads(model.n_bodies, self.body, force, lever), None
+
+    def jacobian(self, t, q, v, state, model):
+        # each line pulls on its own float only, and not through its velocity
+        return self_coupled_jacobian(lambda q_, v_: self(t, q_, v_, state, model)[0], q, v, velocity=False)
 
     def outputs(self, t, q, v, state, model):
         tension = self.tension(q, model)

@@ -149,6 +149,32 @@ def _line_jacobian(e: LumpedMassMooring, model, q, v, s: LineState) -> _LineJaco
     return _LineJacobian(body=e.body, kll=a_p, dll=a_w, klf=klf, dlf=dlf, gp=gp, gw=gw)
 
 
+def float_jacobian(model, t, state: State):
+    """d(generalised force)/d(q, v) (n, 2n) at fixed radiation and element states: hydrostatics and damping in
+    closed form, each force element by its own :meth:`~fpvjax.model.ForceElement.jacobian` (a rope touches two
+    floats, a mooring line one), and ``jax.jacfwd`` over the 12 nb coordinates and velocities only for the
+    elements that give none."""
+    nb, n = model.n_bodies, model.n_dofs
+    q, v = state.q, state.v
+    kq = -jnp.asarray(model.hydrostatic_stiffness)
+    kv = -jnp.diag((model.damping_linear + 2.0 * model.damping_quadratic * jnp.abs(v)).reshape(-1))
+    rest = []
+    for e, s in zip(model.forces, state.elements or (None,) * len(model.forces)):
+        own = e.jacobian(t, q, v, s, model)
+        if own is None:
+            rest.append((e, s))
+        else:
+            kq, kv = kq + own[0].reshape(n, n), kv + own[1].reshape(n, n)
+    out = jnp.concatenate([kq, kv], axis=1)
+    if rest:
+        def force(x):
+            q_, v_ = x[:n].reshape(nb, 6), x[n:].reshape(nb, 6)
+            return sum(e(t, q_, v_, s, model)[0] for e, s in rest).reshape(-1)
+
+        out = out + jax.jacfwd(force)(jnp.concatenate([q.reshape(-1), v.reshape(-1)]))
+    return out
+
+
 class ModelJacobian(eqx.Module):
     kff: jnp.ndarray
     dff: jnp.ndarray
@@ -173,17 +199,9 @@ class ModelLinearisation(AbstractLinearisation):
     def linearise(self, fun, t, y, args):
         model, _, minv, unravel = args
         state = unravel(y)
+        jac = float_jacobian(model, t, state)
+        dfdx = _apply_minv(minv, jac)
         nb = model.n_bodies
-
-        def float_force(x):
-            q, v = x[: 6 * nb].reshape(nb, 6), x[6 * nb:].reshape(nb, 6)
-            f_elem, _ = model.element_forces(t, q, v, state.elements)
-            restoring = model.hydrostatic_stiffness @ q.reshape(-1)
-            damping = (model.damping_linear * v + model.damping_quadratic * v * jnp.abs(v)).reshape(-1)
-            return f_elem.reshape(-1) - restoring - damping
-
-        x = jnp.concatenate([state.q.reshape(-1), state.v.reshape(-1)])
-        dfdx = _apply_minv(minv, jax.jacfwd(float_force)(x))
         lines = tuple(_line_jacobian(e, model, state.q, state.v, s) if isinstance(e, LumpedMassMooring) else None
                       for e, s in zip(model.forces, state.elements or ()))
         return ModelJacobian(kff=dfdx[:, : 6 * nb], dff=dfdx[:, 6 * nb:], lines=lines)
