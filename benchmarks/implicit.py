@@ -5,6 +5,7 @@ Usage::
     python benchmarks/implicit.py                     # 60 s of WR3; writes results/implicit.json
     python benchmarks/implicit.py --duration 10       # shorter runs (the JSON records the duration)
     python benchmarks/implicit.py --quick             # smoke run, JSON to /tmp
+    python benchmarks/implicit.py --kinds lumped --duration 10 --merge   # one section into the existing JSON
 
 For each mooring model (quasi-static catenary lines; lumped-mass lines, 19 segments, physical EA) of
 the reference 3x2 array in WR3:
@@ -215,6 +216,9 @@ def main(argv=None):
     parser.add_argument("--quick", action="store_true")
     parser.add_argument("--kinds", default="quasi-static,lumped")
     parser.add_argument("--no-peers", action="store_true")
+    parser.add_argument("--no-snatch", action="store_true")
+    parser.add_argument("--merge", action="store_true",
+                        help="keep the other sections of an existing JSON (e.g. --kinds lumped --merge after a full run)")
     parser.add_argument("--out", type=Path)
     args = parser.parse_args(argv)
     if args.quick:
@@ -228,11 +232,17 @@ def main(argv=None):
     result = {"machine": machine_info({"jax": jax.__version__, "diffrax": diffrax.__version__}), "targets": TARGETS,
               "tolerances": {"motion_rms": MOTION_TOL, "tension_rms": TENSION_TOL}, "quick": args.quick,
               "load_before": loadavg(), "cases": {}}
+    if args.merge and out_path.exists():
+        old = json.loads(out_path.read_text())
+        result["cases"] = old.get("cases", {})
+        if "snatch" in old:
+            result["snatch"] = old["snatch"]
     for kind in args.kinds.split(","):
         result["cases"][kind] = moored_section(array, db, kind, args.duration, args.pairs, log,
                                                rtols=(1e-3, 1e-4, 1e-5), peers=not args.no_peers)
         out_path.write_text(json.dumps(result, indent=1, default=float))
-    result["snatch"] = snatch_section(array, db, args.snatch_duration, log)
+    if not args.no_snatch:
+        result["snatch"] = snatch_section(array, db, args.snatch_duration, log)
     result["load_after"] = loadavg()
     out_path.write_text(json.dumps(result, indent=1, default=float))
     log(f"wrote {out_path}")
