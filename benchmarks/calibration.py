@@ -245,12 +245,14 @@ def bench_long(names, log) -> dict:
                             "simulations": result.n_simulations, "n_jacobian": result.n_jacobian, "n_forward": result.n_forward,
                             "loss_final": result.loss_final, "converged": result.converged, "stop_reason": result.stop_reason,
                             "criterion": getattr(result, "criterion", None), "step_se": getattr(result, "step_se", None),
-                            "parameters": result.parameters, "std_errors": result.std_errors}
+                            "parameters": result.parameters, "std_errors": result.std_errors,
+                            "restart": result.restart}
             log(f"  {name} {label}: {entry[label]['wall_s']:.1f} s, {result.iterations} iterations, "
                 f"{result.n_simulations:.1f} simulation-equivalents, loss {result.loss_final:.8g} ({result.stop_reason})")
         d, t = entry["from_defaults"], entry["from_truth"]
         entry["loss_excess_relative"] = (d["loss_final"] - t["loss_final"]) / t["loss_final"]
         entry["gap_in_std_errors"] = {k: abs(d["parameters"][k] - t["parameters"][k]) / t["std_errors"][k] for k in spec["fit"]}
+        entry["max_gap_in_std_errors"] = max(entry["gap_in_std_errors"].values())
         entry["truth_error_in_std_errors"] = {k: abs(d["parameters"][k] - truth[k]) / d["std_errors"][k] for k in spec["fit"]}
         out[name] = entry
     return out

@@ -56,6 +56,11 @@ def test_fit_from_the_defaults_reaches_the_fit_from_the_truth(name):
     for k in spec["fit"]:
         gap = abs(from_defaults.parameters[k] - from_truth.parameters[k]) / from_truth.std_errors[k]
         assert gap <= 1.0, (name, k, gap)
+    assert not from_truth.restart  # started in the right basin: ends near the noise floor, no restart
+    if name == "irregular-20s":  # the time loss's second basin: reached only through the statistics-first restart
+        assert from_defaults.restart["kept"] == "restart", from_defaults.restart
+        assert from_defaults.restart["first_loss"] > 10 * from_defaults.restart["noise_floor_loss"]
+        assert "restart: the time fit stopped at" in from_defaults.table()
 
 
 @pytest.mark.slow

@@ -12,6 +12,7 @@ import numpy as np
 from ._optimise import METHODS, optimise
 from ._noise import uncertainty_report
 from ._problem import CalibrationProblem
+from ._restart import restart_allowed, statistics_restart
 from ._result import CalibrationResult
 from ._rounding import model_rounding, quantised_channels
 from ..fit import CalibrationError, covariance
@@ -82,15 +83,28 @@ def calibrate(runs, fit, *, method: str = "lm", progress: bool = False, measure_
     if wrong:
         raise CalibrationError(f"options {wrong} do not apply to method {method!r}; it takes {sorted(_OPTIONS[method])}.")
     t0 = time.perf_counter()
+    runs_given = problem is None
     if problem is None:
         problem = CalibrationProblem(runs, fit, **kwargs)
     elif kwargs:
         raise CalibrationError(f"problem= given together with problem arguments {sorted(kwargs)}: give one or the other.")
+    outcome = _fit_sequence(problem, method, problem.x0, options, progress, rounding)
+    restart = {}
+    if restart_allowed(problem, method, built_here=bool(runs_given)):
+        outcome, restart = statistics_restart(runs, fit, kwargs, problem, outcome, method, options, progress,
+                                              lambda x0: _fit_sequence(problem, method, x0, options, progress, rounding))
+    if measure_cost:
+        problem.measure_costs(outcome.x)
+    return dataclasses.replace(_result(problem, outcome, method, time.perf_counter() - t0), restart=restart)
+
+
+def _fit_sequence(problem, method, x0, options, progress, rounding):
+    """The fit from ``x0``: one stage, or two where the records' rounding is modelled after the first."""
     # A rounding stage may follow: the first fit's convergence is then judged on its current Jacobian, exact or
     # updated, and it ends without an exact one, which the second fit computes at that point on its own residual
     staged = rounding and not problem.rounding and method in ("lm", "gauss-newton") and bool(quantised_channels(problem))
     first = {**options, "exact": False} if staged else options
-    outcome = optimise(problem, method, problem.x0, progress=progress, **first)
+    outcome = optimise(problem, method, x0, progress=progress, **first)
     left = options.get("max_iterations", math.inf) - outcome.iterations  # one iteration budget for both stages
     more = {**options, "max_iterations": int(max(left, 0))} if "max_iterations" in options else options
     if rounding and outcome.predictions and not problem.rounding and left >= 1:
@@ -103,9 +117,7 @@ def calibrate(runs, fit, *, method: str = "lm", progress: bool = False, measure_
             staged = False
     if staged:  # no rounding to model after all (or no iterations left): finish on the exact criterion and Jacobian
         outcome = _joined(outcome, optimise(problem, method, outcome.x, progress=progress, **more))
-    if measure_cost:
-        problem.measure_costs(outcome.x)
-    return _result(problem, outcome, method, time.perf_counter() - t0)
+    return outcome
 
 
 def _joined(first, second):

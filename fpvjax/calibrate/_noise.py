@@ -22,6 +22,8 @@ correlated or non-Gaussian error a calibration meets and reports them with the r
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from ..fit._rounding import DITHERED
@@ -40,6 +42,38 @@ def quantisation_step(y: np.ndarray) -> float:
     if q <= 0 or not np.allclose(gaps / q, np.round(gaps / q), atol=1e-3):
         return 0.0
     return q
+
+
+def difference_noise(y, order: int = 3) -> float:
+    """Noise standard deviation of a uniformly sampled record ``y`` from its ``order``-th differences.
+
+    A smooth signal sampled finely leaves almost nothing in its third differences, and white noise of
+    variance s^2 leaves C(6, 3) s^2 = 20 s^2, so the estimate is an upper bound: noise plus whatever high-frequency
+    content of the signal the differences let through.  Outliers beyond 6 robust deviations are dropped."""
+    y = np.asarray(y, dtype=float)
+    if y.size < order + 8:
+        return math.nan
+    d = np.diff(y, n=order)
+    norm = math.comb(2 * order, order)
+    robust = 1.4826 * float(np.median(np.abs(d - np.median(d))))
+    if robust > 0:
+        d = d[np.abs(d) <= 6.0 * robust]
+    return math.sqrt(float(np.mean(d**2)) / norm)
+
+
+def noise_floor_loss(problem) -> float:
+    """The time loss a perfect model would leave on ``problem``'s records: sum over runs and channels of
+    (weight / total weight) (sigma / scale)^2, with each channel's noise sigma from :func:`difference_noise`
+    (an upper bound, so the floor is one too).  The time loss normalises each channel by its samples, weight and
+    scale the same way (:meth:`~._problem.CalibrationProblem._build_group`).  Channels too short for the
+    estimate count nothing."""
+    total, weight = 0.0, problem._total_weight
+    for prep in problem.preps:
+        for c in prep.channels:
+            sigma = difference_noise(prep.y[c][prep.mask[c]])
+            if math.isfinite(sigma) and prep.scale[c] > 0:
+                total += prep.weight[c] / weight * (sigma / prep.scale[c]) ** 2
+    return total
 
 
 def _decode(problem, block: int) -> tuple:

@@ -36,7 +36,9 @@ class CalibrationResult:
             applied (:mod:`fpvjax.fit._lm`).
         uncertainty: how the standard errors were formed and what limits them (:func:`fpvjax.fit.covariance`:
             lag windows, effective sample sizes, quantised channels); bootstrap: a parametric bootstrap's
-            standard errors when one was run (:func:`fpvjax.calibrate.bootstrap`).
+            standard errors when one was run (:func:`fpvjax.calibrate.bootstrap`); restart: when the fit's time loss
+            stayed far above the records' noise floor, the fit restarted from a fit of the channels' means and
+            standard deviations (:mod:`fpvjax.calibrate._restart`): the losses, the floor and which fit was kept.
         n_forward, n_jacobian, n_gradient: problem-level evaluations of each kind (each simulates every run).
         jacobian_cost, gradient_cost: measured cost of one Jacobian / reverse gradient in forward evaluations.
         n_simulations: forward-simulation equivalents of the whole fit (per run, at the measured costs).
@@ -84,6 +86,7 @@ class CalibrationResult:
     stalls: int = 0
     uncertainty: dict = field(default_factory=dict)
     bootstrap: dict = field(default_factory=dict)
+    restart: dict = field(default_factory=dict)
     predictions_initial: dict = field(default_factory=dict, repr=False)
     predictions_final: dict = field(default_factory=dict, repr=False)
     measured: dict = field(default_factory=dict, repr=False)
@@ -112,6 +115,7 @@ class CalibrationResult:
                          "relative_offset": _num(self.relative_offset), "stalls": int(self.stalls)},
             "uncertainty": self.uncertainty,
             "bootstrap": self.bootstrap,
+            "restart": self.restart,
             "method": self.method,
             "condition_number": _num(self.condition_number),
             "warnings": list(self.warnings),
@@ -147,5 +151,11 @@ class CalibrationResult:
         lines.append(f"stopped: {self.stop_reason}" + (f"; final Gauss-Newton step {self.step_se:.3g} standard errors"
                                                        if math.isfinite(self.step_se) and self.criterion != "standard-errors" else "")
                      + (f"; {self.stalls} stall(s) remedied" if self.stalls else ""))
+        if self.restart:
+            r = self.restart
+            lines.append(f"restart: the time fit stopped at {r['first_loss']:.6g}, {r['first_loss'] / r['noise_floor_loss']:.1f} "
+                         f"times the records' noise floor ({r['noise_floor_loss']:.3g}); refitted from a fit of the channels' "
+                         f"means and standard deviations to {r['restarted_loss']:.6g}: "
+                         + ("kept" if r["kept"] == "restart" else "discarded, the first fit kept"))
         lines += [f"warning: {w}" for w in self.warnings]
         return "\n".join(lines)

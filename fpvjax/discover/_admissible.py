@@ -39,6 +39,8 @@ import math
 import numpy as np
 from scipy import stats
 
+from ..calibrate._noise import difference_noise
+
 #: A fitted value within this many typical sizes of a bound is "at the edge of its range".
 EDGE = 0.02
 #: Significance: |value| >= SIGNIFICANCE standard errors.
@@ -208,19 +210,6 @@ def spread_verdict(cons: dict) -> dict:
               f"one sign on every run and significant with the standard errors scaled by the runs' spread (Birge ratio "
               f"{birge:.2g})")
     return {"stands": stands, "birge": birge, "per_parameter": per, "reason": reason}
-
-
-def difference_noise(y, order: int = 3) -> float:
-    """Noise standard deviation of a uniformly sampled record ``y`` from its ``order``-th differences (module doc)."""
-    y = np.asarray(y, dtype=float)
-    if y.size < order + 8:
-        return math.nan
-    d = np.diff(y, n=order)
-    norm = math.comb(2 * order, order)
-    robust = 1.4826 * float(np.median(np.abs(d - np.median(d))))
-    if robust > 0:
-        d = d[np.abs(d) <= 6.0 * robust]
-    return math.sqrt(float(np.mean(d**2)) / norm)
 
 
 def noise_floor(problem, runs=None, residuals=None) -> dict:
