@@ -88,11 +88,15 @@ def calibrate(runs, fit, *, method: str = "lm", progress: bool = False, measure_
         problem = CalibrationProblem(runs, fit, **kwargs)
     elif kwargs:
         raise CalibrationError(f"problem= given together with problem arguments {sorted(kwargs)}: give one or the other.")
-    outcome = _fit_sequence(problem, method, problem.x0, options, progress, rounding)
+    outcome, pending = _first_stage(problem, method, problem.x0, options, progress, rounding)
     restart = {}
-    if restart_allowed(problem, method, built_here=bool(runs_given)):
+    if restart_allowed(problem, method, built_here=runs_given):
+        # before the rounding stage: a fit in the wrong basin would only spend that stage's iterations there too
         outcome, restart = statistics_restart(runs, fit, kwargs, problem, outcome, method, options, progress,
                                               lambda x0: _fit_sequence(problem, method, x0, options, progress, rounding))
+        pending = pending and restart.get("kept") != "restart"
+    if pending:
+        outcome = _second_stage(problem, method, outcome, options, progress, rounding)
     if measure_cost:
         problem.measure_costs(outcome.x)
     return dataclasses.replace(_result(problem, outcome, method, time.perf_counter() - t0), restart=restart)
@@ -100,11 +104,22 @@ def calibrate(runs, fit, *, method: str = "lm", progress: bool = False, measure_
 
 def _fit_sequence(problem, method, x0, options, progress, rounding):
     """The fit from ``x0``: one stage, or two where the records' rounding is modelled after the first."""
+    outcome, pending = _first_stage(problem, method, x0, options, progress, rounding)
+    return _second_stage(problem, method, outcome, options, progress, rounding) if pending else outcome
+
+
+def _first_stage(problem, method, x0, options, progress, rounding):
+    """(the first fit from ``x0``, whether :func:`_second_stage` is to follow)."""
     # A rounding stage may follow: the first fit's convergence is then judged on its current Jacobian, exact or
     # updated, and it ends without an exact one, which the second fit computes at that point on its own residual
     staged = rounding and not problem.rounding and method in ("lm", "gauss-newton") and bool(quantised_channels(problem))
     first = {**options, "exact": False} if staged else options
-    outcome = optimise(problem, method, x0, progress=progress, **first)
+    return optimise(problem, method, x0, progress=progress, **first), staged
+
+
+def _second_stage(problem, method, outcome, options, progress, rounding):
+    """The fit continued from a staged first fit: against the expected recorded values where the rounding of some
+    channels is coarser than their noise, else on the exact criterion and Jacobian."""
     left = options.get("max_iterations", math.inf) - outcome.iterations  # one iteration budget for both stages
     more = {**options, "max_iterations": int(max(left, 0))} if "max_iterations" in options else options
     if rounding and outcome.predictions and not problem.rounding and left >= 1:
@@ -113,11 +128,8 @@ def _fit_sequence(problem, method, x0, options, progress, rounding):
             LOG.info("%d channel(s) recorded in steps coarser than their noise (e.g. %s: steps of %.3g, noise %.2f "
                      "steps): fitting on against their expected recorded values", len(found), found[0]["channel"],
                      found[0]["step"], found[0]["relative_noise"])
-            outcome = _joined(outcome, optimise(problem, method, outcome.x, progress=progress, **more))
-            staged = False
-    if staged:  # no rounding to model after all (or no iterations left): finish on the exact criterion and Jacobian
-        outcome = _joined(outcome, optimise(problem, method, outcome.x, progress=progress, **more))
-    return outcome
+    # with the rounding modelled, or none to model after all (or no iterations left): finish on the exact criterion
+    return _joined(outcome, optimise(problem, method, outcome.x, progress=progress, **more))
 
 
 def _joined(first, second):
