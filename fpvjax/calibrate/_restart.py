@@ -14,7 +14,8 @@ lands near the truth in a few iterations, and the time fit from there converges.
 When.  After the time fit, its loss is compared with the loss a perfect model would leave,
 :func:`~._noise.noise_floor_loss`: each channel's noise from its third differences, an upper bound.  A final
 loss above ``RESTART_RATIO`` times that floor is a local minimum or missing physics; only then the restart
-runs: the statistics fit from the first fit's start, then the time fit from its values (the run offsets start
+runs (the floor overestimates channels with physical high-frequency content, a rope tension's ringing: on the
+20 s irregular run about 6 times, so the ratio is kept low; a fit in the right basin ends below the floor): the statistics fit from the first fit's start, then the time fit from its values (the run offsets start
 at 0 again).  The fit with the lower time loss, measured on the same residual, is kept, so the restart can
 make the answer better and never worse.  The result's ``restart`` entry gives the losses, the floor and the
 fit that was kept.  A fit that ends near the floor (the common case) costs nothing more.
@@ -32,7 +33,7 @@ from ._noise import noise_floor_loss
 LOG = logging.getLogger("fpvjax.calibrate")
 
 #: A final time loss above this multiple of the noise floor starts the statistics-first fit.
-RESTART_RATIO = 4.0
+RESTART_RATIO = 2.0
 
 
 def restart_allowed(problem, method: str, *, built_here: bool) -> bool:
