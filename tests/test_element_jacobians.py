@@ -11,6 +11,7 @@ from fpvjax.model import assemble, mooring_from_array, ropes_from_array
 from fpvjax.sim._linearise import float_jacobian
 
 
+@jax.jit  # one compiled program: op by op, the Jacobians dispatch thousands of small kernels
 def _jacfwd(element, model, t, q, v, state):
     nb = model.n_bodies
 
@@ -20,6 +21,7 @@ def _jacfwd(element, model, t, q, v, state):
     return jax.jacfwd(force)(jnp.concatenate([q.reshape(-1), v.reshape(-1)]))
 
 
+@jax.jit
 def _own(element, model, t, q, v, state):
     nb = model.n_bodies
     dq, dv = element.jacobian(t, q, v, state, model)
@@ -60,23 +62,34 @@ def test_rope_jacobian_is_jacfwd_in_every_regime(moored):
     assert err < 1e-12, err
 
 
-def test_mooring_jacobians_are_jacfwd(db, array, moored):
-    """Quasi-static lines (straight and catenary) and lumped-mass lines at a fixed node state: each line pulls on
-    its own float only, so the block-diagonal Jacobian from 6 or 12 tangents is the whole one."""
+def _displaced(model, q_static, seed):
+    rng = np.random.default_rng(seed)
+    nb = model.n_bodies
+    q = q_static + jnp.asarray(rng.normal(0.0, [5e-3, 5e-3, 2e-3, 0.03, 0.03, 0.1], (nb, 6)))
+    return q, jnp.asarray(rng.normal(0.0, 0.05, (nb, 6)))
+
+
+def test_quasi_static_mooring_jacobians_are_jacfwd(array, moored):
+    """Straight and catenary quasi-static lines: each line pulls on its own float only, so the block-diagonal
+    Jacobian from 6 tangents is the whole one."""
     from fpvjax.model._mooring_qs import quasi_static_mooring
 
     model, q_static = moored
-    rng = np.random.default_rng(4)
-    nb = model.n_bodies
-    q = q_static + jnp.asarray(rng.normal(0.0, [5e-3, 5e-3, 2e-3, 0.03, 0.03, 0.1], (nb, 6)))
-    v = jnp.asarray(rng.normal(0.0, 0.05, (nb, 6)))
+    q, v = _displaced(model, q_static, 4)
     for element in (model.forces[1], quasi_static_mooring(array, catenary=True, newton_iterations=3)):
         err = _relative(_own(element, model, 0.2, q, v, None), _jacfwd(element, model, 0.2, q, v, None))
         assert err < 1e-12, (element.catenary, err)
+
+
+@pytest.mark.slow  # ~60 s of compilation for the line kernel's Jacobians
+def test_lumped_mooring_jacobian_is_jacfwd(db, array, moored):
+    """Lumped-mass lines at a fixed node state: 12 tangents (fairlead position and velocity) give the float block."""
+    _, q_static = moored
     lumped = assemble(array, db, forces=mooring_from_array(array, model="lumped"))
     (line,) = lumped.forces
+    q, v = _displaced(lumped, q_static, 4)
     state = line.initial_state(lumped, q)
-    dq, dv = line.jacobian(0.2, q, v, state, lumped)
+    dq, _ = line.jacobian(0.2, q, v, state, lumped)
     assert float(jnp.max(jnp.abs(dq))) > 1.0  # the fairlead's position moves the first segment
     err = _relative(_own(line, lumped, 0.2, q, v, state), _jacfwd(line, lumped, 0.2, q, v, state))
     assert err < 1e-12, err
@@ -101,8 +114,8 @@ def test_float_block_is_the_jacobian_of_the_vector_field(moored):
         s = State(q=x[: 6 * nb].reshape(nb, 6), v=x[6 * nb:].reshape(nb, 6), z=y.z, elements=y.elements)
         return model.vector_field(0.1, s, (None, minv)).v.reshape(-1)
 
-    reference = jax.jacfwd(acc)(jnp.concatenate([y.q.reshape(-1), y.v.reshape(-1)]))
+    reference = jax.jit(jax.jacfwd(acc))(jnp.concatenate([y.q.reshape(-1), y.v.reshape(-1)]))
     assert minv.ndim == 2  # the coupled 3x2: one dense inverse mass matrix
-    ours = minv @ float_jacobian(model, 0.1, y)
+    ours = minv @ jax.jit(float_jacobian)(model, 0.1, y)
     err = _relative(ours, reference)
     assert err < 1e-12, err
