@@ -195,7 +195,11 @@ def snatch_section(array, db, duration, log):
         o = element_outputs(model, ts, tension)
         ropes = sorted(k for k in o if k.startswith("rope"))
         tens = np.stack([o[k] for k in ropes], axis=1)
-        events = detect_snatch(np.asarray(ts), tens)
+        if name == "reference":  # the ropes that carry load; one slack most of the record has a median of 0, so its
+            # events are counted from a level of its peak
+            keep = tens.max(axis=0) > 0.1 * tens.max()
+            static = np.maximum(np.median(tens[:, keep], axis=0), 0.05 * tens[:, keep].max(axis=0))
+        events = detect_snatch(np.asarray(ts), tens[:, keep], static_tension=static)
         runs[name] = (tens, len(events), int(steps))
     ref = runs["reference"][0]
     for name, (tens, n_events, steps) in runs.items():
@@ -237,7 +241,7 @@ def main(argv=None):
         result["cases"] = old.get("cases", {})
         if "snatch" in old:
             result["snatch"] = old["snatch"]
-    for kind in args.kinds.split(","):
+    for kind in filter(None, args.kinds.split(",")):
         result["cases"][kind] = moored_section(array, db, kind, args.duration, args.pairs, log,
                                                rtols=(1e-3, 1e-4, 1e-5), peers=not args.no_peers)
         out_path.write_text(json.dumps(result, indent=1, default=float))
