@@ -15,8 +15,9 @@ When.  After the time fit, its loss is compared with the loss a perfect model wo
 :func:`~._noise.noise_floor_loss`: each channel's noise from its third differences, an upper bound.  A final
 loss above ``RESTART_RATIO`` times that floor is a local minimum or missing physics; only then the restart
 runs (the floor overestimates channels with physical high-frequency content, a rope tension's ringing: on the
-20 s irregular run about 6 times, so the ratio is kept low; a fit in the right basin ends below the floor): the statistics fit from the first fit's start, then the time fit from its values (the run offsets start
-at 0 again).  The fit with the lower time loss, measured on the same residual, is kept, so the restart can
+20 s irregular run about 6 times, so the ratio is kept low; a fit in the right basin ends below the floor):
+the statistics fit from the first fit's start, then the time fit from its values (the run offsets start at 0
+again).  The fit with the lower time loss, measured on the same residual, is kept, so the restart can
 make the answer better and never worse.  The result's ``restart`` entry gives the losses, the floor and the
 fit that was kept.  A fit that ends near the floor (the common case) costs nothing more.
 """
@@ -45,17 +46,6 @@ def _rounding_state(problem):
     return list(problem.groups), list(problem.rounding)
 
 
-def _reset_rounding(problem):
-    import equinox as eqx
-    import jax.numpy as jnp
-
-    for gi, group in enumerate(problem.groups):
-        zero = tuple(jnp.zeros_like(x) for x in group.runs.round_step)
-        runs = eqx.tree_at(lambda r: (r.round_step, r.round_noise), group.runs, (zero, zero))
-        problem.groups[gi] = eqx.tree_at(lambda g: g.runs, group, runs)
-    problem.rounding = []
-
-
 def statistics_restart(runs, fit, kwargs, problem, outcome, method, options, progress, refit):
     """(the outcome to keep, the ``restart`` record) for ``outcome``, the time fit of ``problem`` (module doc).
 
@@ -75,8 +65,7 @@ def statistics_restart(runs, fit, kwargs, problem, outcome, method, options, pro
     first_fit = optimise(stats, method, stats.x0, progress=progress, **options)
     n = len(problem.names)
     x0 = np.concatenate([np.asarray(first_fit.x)[:n], np.asarray(problem.x0)[n:]])
-    saved = _rounding_state(problem)
-    _reset_rounding(problem)
+    saved = _rounding_state(problem)  # none modelled yet: the restart comes before the rounding stage
     second = refit(x0)
     first_again = problem.loss(outcome.x, count=False)  # the first fit's end on the second's residual (rounding)
     record.update(statistics_loss=float(first_fit.loss), statistics_iterations=int(first_fit.iterations),

@@ -131,11 +131,10 @@ class Ropes(ForceElement):
         skew_f = _skew(jnp.concatenate([f, f]))
         # load of end e: s_e (f, r_e x f); its derivative by the float of end j: s_e (df, [r_e] df), plus the
         # lever's own dependence when j is e's float: s_e (0, -[f] dr_e/dangles)
-        sk_e = jnp.concatenate([skew_r[:nr], skew_r[nr:]])
 
         def loads(df_j):  # (2nr, 3, 6) by end j -> (nr, 2 ends e, 2 ends j, 6, 6)
             df_j = df_j.reshape(2, nr, 3, 6).transpose(1, 0, 2, 3)  # (nr, j, 3, 6)
-            sk = sk_e.reshape(2, nr, 3, 3).transpose(1, 0, 2, 3)  # (nr, e, 3, 3)
+            sk = skew_r.reshape(2, nr, 3, 3).transpose(1, 0, 2, 3)  # (nr, e, 3, 3)
             fs = jnp.stack([jnp.ones(nr), -jnp.ones(nr)], axis=1)  # (nr, e): +f on a, -f on b
             top = jnp.broadcast_to(df_j[:, None], (nr, 2, 2, 3, 6))
             bottom = jnp.einsum("reik,rjkl->rejil", sk, df_j)
