@@ -97,7 +97,8 @@ def main(argv=None) -> int:
     data = json.loads(args.json.read_text()) if args.json.exists() else {"sets": []}
     for name in names:
         result = run_set(name, args.seeds, args.duration)
-        data["sets"] = [s for s in data["sets"] if s["set"] != name] + [result]
+        # one entry per set and record length: the 10 s and 30 s studies of a set stand side by side
+        data["sets"] = [s for s in data["sets"] if (s["set"], s["duration_s"]) != (name, args.duration)] + [result]
         write_json(args.json, data)
         print(f"{name}: within 1 SE {100 * result['within_1se']:.0f} % (band {result['band_1se']}), within 2 SE "
               f"{100 * result['within_2se']:.0f} % (band {result['band_2se']}); {result['wall_s']:.0f} s")
