@@ -37,6 +37,56 @@ RESULTS = HERE / "results"
 DOC = HERE.parent / "docs" / "nonlinear-waves.md"
 
 
+def _per_call_us(f, args, n=2000, repeats=5):
+    """Best per-call time [us] of jitted ``f(*args)`` over ``n`` chained calls inside one compiled loop (each
+    call's inputs depend on the last output, so nothing is hoisted; no Python dispatch in the figure)."""
+    import jax.numpy as jnp
+
+    def loop(args):
+        def body(i, carry):
+            a, acc = carry
+            x = sum(jnp.sum(leaf) for leaf in jax.tree_util.tree_leaves(f(*a)))
+            return jax.tree_util.tree_map(lambda u: u + 1e-30 * x, a), acc + x
+        return jax.lax.fori_loop(0, n, body, (args, 0.0))[1]
+
+    g = jax.jit(loop)
+    jax.block_until_ready(g(args))
+    best = float("inf")
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        jax.block_until_ready(g(args))
+        best = min(best, (time.perf_counter() - t0) / n)
+    return best * 1e6
+
+
+def rhs_costs(case, array, db, models) -> dict:
+    """Per right-hand-side cost [us]: the linear model's vector field, the nonlinear pressure element in the
+    case's wave and in calm water (the wetted-surface geometry alone), at a displaced state."""
+    import equinox as eqx
+    import jax.numpy as jnp
+    import numpy as np
+
+    from fpvjax.model._nonlinear_loads import NonlinearPressure, bind_wave_field
+
+    lin = models["linear"]
+    nl = bind_wave_field(models["nonlinear"], case.wave(), db, array, duration=20.0)
+    element = next(f for f in nl.forces if isinstance(f, NonlinearPressure))
+    calm = eqx.tree_at(lambda e: e.drive, element, None, is_leaf=lambda x: x is None)
+    q = jnp.asarray(np.random.default_rng(0).normal(size=(array.n_floats, 6)) * [0.05, 0.05, 0.01, 0.05, 0.05, 0.05])
+    y = eqx.tree_at(lambda s: s.q, lin.initial_state(), q)
+    minv, t = lin.inverse_mass_matrix(), jnp.asarray(12.3)
+    inc = element.drive.incident
+    out = {"linear_vector_field_us": _per_call_us(lambda t, y: lin.vector_field(t, y, (None, minv)), (t, y)),
+           "nonlinear_element_us": _per_call_us(lambda t, q: element(t, q, q, None, nl)[0], (t, q)),
+           "calm_element_us": _per_call_us(lambda t, q: calm(t, q, q, None, nl)[0], (t, q)),
+           "components": int(inc.omega.size)}
+    if inc.expansion is not None:
+        out["series_terms"], out["series_rank"] = list(inc.expansion.terms), inc.expansion.rank
+    print(f"  per right-hand side: linear vector field {out['linear_vector_field_us']:.1f} us, nonlinear element "
+          f"{out['nonlinear_element_us']:.1f} us ({out['calm_element_us']:.1f} us of it in calm water)")
+    return out
+
+
 def cost(duration: float, pairs: int, irregular_duration: float | None = None) -> dict:
     from _machine import loadavg, machine_info
 
@@ -65,9 +115,11 @@ def cost(duration: float, pairs: int, irregular_duration: float | None = None) -
                 run_case(case, array, model=models[wl], db=db, duration=span)
                 times[wl].append(time.perf_counter() - t0)
         ratios = [b / a for a, b in zip(times["linear"], times["nonlinear"])]
+        per_rhs = rhs_costs(case, array, db, models)
         out["cases"][name] = {"first_call_s": first, "run_s": times, "steps": steps, "ratios": ratios,
                               "median_ratio": statistics.median(ratios), "target_ratio": 1.5,
-                              "loadavg": loadavg(), "components": 1 if case.kind == "regular" else 256, "duration_s": span}
+                              "loadavg": loadavg(), "components": per_rhs["components"], "duration_s": span,
+                              "per_rhs": per_rhs}
         print(f"{name}: linear {statistics.median(times['linear']):.1f} s, nonlinear {statistics.median(times['nonlinear']):.1f} s "
               f"for {span:g} s simulated; ratio {statistics.median(ratios):.2f} (target <= 1.5); steps {steps}")
     return out
@@ -97,13 +149,18 @@ def table(ref: dict) -> str:
 
 
 def cost_table(out: dict) -> str:
-    rows = ["| case | components | simulated [s] | linear [s] | nonlinear [s] | ratio (median of pairs) | target |",
-            "| --- | --- | --- | --- | --- | --- | --- |"]
+    rows = ["| case | components | simulated [s] | linear [s] | nonlinear [s] | ratio (median of pairs) | target | "
+            "linear RHS [us] | nonlinear element [us] | of it in calm water [us] |",
+            "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
     for name, c in out["cases"].items():
+        r = c.get("per_rhs", {})
+        us = [_fmt(r.get(k)) for k in ("linear_vector_field_us", "nonlinear_element_us", "calm_element_us")]
         rows.append(f"| {name} | {c['components']} | {c['duration_s']:g} | {statistics.median(c['run_s']['linear']):.1f} | "
-                    f"{statistics.median(c['run_s']['nonlinear']):.1f} | {c['median_ratio']:.2f} | <= {c['target_ratio']:g} |")
+                    f"{statistics.median(c['run_s']['nonlinear']):.1f} | {c['median_ratio']:.2f} | <= {c['target_ratio']:g} | "
+                    + " | ".join(us) + " |")
     return "\n".join(rows) + (f"\n\nWall time of `run_case` (statics, solve, outputs) after a compiling first call; "
-                              f"{out['pairs']} back-to-back pair(s) (`benchmarks/results/nonlinear_waves.json`).\n")
+                              f"{out['pairs']} back-to-back pair(s).  Per right-hand side: one call inside a compiled "
+                              "loop, at a displaced state (`benchmarks/results/nonlinear_waves.json`).\n")
 
 
 def write_doc_table(text_block: str, marker: str = "table") -> None:

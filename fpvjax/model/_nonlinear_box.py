@@ -133,26 +133,32 @@ def _safe_ratio(num, den):
     return jnp.where(ok, num / jnp.where(ok, den, 1.0), 0.0)
 
 
-def _surface_height(wave, t, points):
-    return jnp.zeros(points.shape[:-1]) if wave is None else wave.elevation(t, points[..., :2])
+def _surface_height(field, points):
+    return jnp.zeros(points.shape[:-1]) if field is None else field.elevation(points)
 
 
-def wet_interval(wave, t, start, direction, refine=None):
-    r"""Wet part :math:`[a, b] \subset [0, 1]` of lines ``start + s direction`` (global, (..., nl, 3)) -> (a, b), each (..., nl).
+def incident_near(wave, t, origin):
+    """The incident field at time t near the floats' reference points ``origin`` (nb, 3), or None (calm water)."""
+    return None if wave is None else wave.near(t, origin)
 
+
+def wet_interval(field, start, direction, refine=None):
+    r"""Wet part :math:`[a, b] \subset [0, 1]` of lines ``start + s direction`` (global, (nb, nl, 3)) -> (a, b), each (nb, nl).
+
+    ``field``: the incident field near the floats (``IncidentWave.near``), None for calm water.
     ``refine``: static slice of the lines that get the regula-falsi step (default all): the long keel and
     deck lines; along a wall, whose horizontal extent is its height times the tilt, the surface is linear
     to well below the quadrature error and the interpolated crossing is already exact for it.
     """
     end = start + direction
-    g0 = start[..., 2] - _surface_height(wave, t, start)
-    g1 = end[..., 2] - _surface_height(wave, t, end)
+    g0 = start[..., 2] - _surface_height(field, start)
+    g1 = end[..., 2] - _surface_height(field, end)
     s = jnp.clip(_safe_ratio(g0, g0 - g1), 0.0, 1.0)
-    if wave is not None:  # one regula-falsi step with the surface at the estimate (a flat surface needs none)
+    if field is not None:  # one regula-falsi step with the surface at the estimate (a flat surface needs none)
         sel = slice(None) if refine is None else refine
         sr, g0r, g1r = s[..., sel], g0[..., sel], g1[..., sel]
         pm = start[..., sel, :] + sr[..., None] * direction[..., sel, :]
-        gm = pm[..., 2] - _surface_height(wave, t, pm)
+        gm = pm[..., 2] - _surface_height(field, pm)
         same = (gm > 0) == (g0r > 0)
         upper = sr + (1.0 - sr) * _safe_ratio(gm, gm - g1r)
         lower = sr * _safe_ratio(g0r, g0r - gm)
@@ -186,14 +192,20 @@ def _long_lines(surfaces: BoxSurfaces):
 
 def wet_points(surfaces: BoxSurfaces, q, wave, t):
     """Quadrature points (nb, nl, na, 3), area weights (nb, nl, na) [m^2], normals (nb, nl, 3), reference points, rotations."""
+    return wet_points_and_field(surfaces, q, wave, t)[:5]
+
+
+def wet_points_and_field(surfaces: BoxSurfaces, q, wave, t):
+    """:func:`wet_points` and the incident field near the floats (None in calm water) that cut them."""
     start, direction, normal, origin, rot = placed_lines(surfaces, q)
-    a, b = wet_interval(wave, t, start, direction, _long_lines(surfaces))
+    field = incident_near(wave, t, origin)
+    a, b = wet_interval(field, start, direction, _long_lines(surfaces))
     node, weight = jnp.asarray(surfaces.node), jnp.asarray(surfaces.weight)
     s = a[..., None] + (b - a)[..., None] * node
     points = start[..., None, :] + s[..., None] * direction[..., None, :]
     length = jnp.sqrt(jnp.sum(surfaces.direction**2, axis=-1))
     area = (surfaces.width * length * (b - a))[..., None] * weight
-    return points, area, normal, origin, rot
+    return points, area, normal, origin, rot, field
 
 
 def pressure_loads(surfaces: BoxSurfaces, q, wave, t, rho, g):
@@ -201,8 +213,8 @@ def pressure_loads(surfaces: BoxSurfaces, q, wave, t, rho, g):
 
     ``wave`` is an :class:`~fpvjax.model._nonlinear_wave.IncidentWave` or None (calm water).
     """
-    points, area, normal, origin, rot = wet_points(surfaces, q, wave, t)
-    p = -points[..., 2] + (0.0 if wave is None else wave.pressure(t, points))  # p / (rho g) [m]
+    points, area, normal, origin, rot, field = wet_points_and_field(surfaces, q, wave, t)
+    p = -points[..., 2] + (0.0 if field is None else field.pressure(points))  # p / (rho g) [m]
     df = -(rho * g) * (p * area)[..., None] * normal[..., None, :]
     force = jnp.sum(df, axis=(1, 2))
     moment = jnp.sum(_cross(points - origin[:, None, None, :], df), axis=(1, 2))
@@ -240,8 +252,8 @@ def hydrostatic_energy(surfaces: BoxSurfaces, i, q, rho, g):
 def wetting(surfaces: BoxSurfaces, q, wave, t):
     """Wetted fractions per float (nb,) each: deck (overtopped), keel (1 = fully wet), whole surface."""
     face = np.array(surfaces.face)
-    start, direction, _, _, _ = placed_lines(surfaces, q)
-    a, b = wet_interval(wave, t, start, direction)
+    start, direction, _, origin, _ = placed_lines(surfaces, q)
+    a, b = wet_interval(incident_near(wave, t, origin), start, direction)
     wet = (b - a) * surfaces.width
 
     def frac(m):

@@ -49,7 +49,7 @@ from ._nonlinear_box import (
     float_pressure_load,
     linear_froude_krylov,
     pressure_loads,
-    wet_points,
+    wet_points_and_field,
     wetting,
 )
 from ._nonlinear_wave import incident_wave
@@ -111,12 +111,12 @@ class SplashDrag(ForceElement):
 
     def __call__(self, t, q, v, state, model):
         wave = _incident(self.drive)
-        points, area, normal, origin, _ = wet_points(self.surfaces, q, wave, t)
+        points, area, normal, origin, _, field = wet_points_and_field(self.surfaces, q, wave, t)
         lever = points - origin[:, None, None, :]
         body = v[:, None, None, :3] + _cross(v[:, None, None, 3:], lever)
         beta = np.radians(self.current_heading_deg)
         current = self.current_speed * jnp.array([np.cos(beta), np.sin(beta), 0.0])
-        fluid = current + (0.0 if wave is None else wave.velocity(t, points))
+        fluid = current + (0.0 if field is None else field.velocity(points))
         un = jnp.sum((fluid - body) * normal[..., None, :], axis=-1)
         df = (0.25 * model.rho * self.drag_coefficient) * (un * jnp.abs(un) * area)[..., None] * normal[..., None, :]
         return jnp.concatenate([jnp.sum(df, axis=(1, 2)), jnp.sum(_cross(lever, df), axis=(1, 2))], axis=-1), None
@@ -170,6 +170,20 @@ def wave_load_elements(array, wave_loads: str = "linear") -> tuple:
     return (nonlinear_pressure(array),)
 
 
+def field_extent(array, amplitude) -> tuple[float, float]:
+    """(R, Z) of the local field series (:mod:`._nonlinear_field`): the largest distance of a box point from its
+    float's reference point under any rotation (half-diagonal with the farther of keel and deck), and the
+    stretched depth it covers: R plus the box's height plus four standard deviations of the elevation
+    (a box can sit that far under a crest or, without Wheeler stretching, in a trough)."""
+    radius, height = 0.0, 0.0
+    for i in range(array.n_floats):
+        t = array.type_of(i)
+        radius = max(radius, float(np.sqrt((t.length / 2) ** 2 + (t.width / 2) ** 2 + max(t.draft, t.height - t.draft) ** 2)))
+        height = max(height, float(t.height))
+    sigma = float(np.sqrt(0.5 * np.sum(np.abs(np.asarray(amplitude)) ** 2)))
+    return radius, radius + height + 4.0 * sigma
+
+
 def incident_components(wave, db, array, *, stretching: str = "wheeler", duration=None, dt=None):
     """(IncidentWave, linear Froude-Krylov load of the box quadrature) of a regular or irregular wave.
 
@@ -190,8 +204,9 @@ def incident_components(wave, db, array, *, stretching: str = "wheeler", duratio
     else:
         raise TypeError(f"nonlinear wave loads need a RegularWave or an IrregularWave, got {type(wave).__name__}. "
                         "Suggested solution: describe a measured record as an IrregularWave, or use wave_loads='linear'.")
+    radius, depth = field_extent(array, amp)
     inc = incident_wave(omega, amp, heading_deg=wave.heading_deg, water_depth=db.water_depth, g=env.g,
-                        ramp_duration=ramp, stretching=stretching)
+                        ramp_duration=ramp, stretching=stretching, radius=radius, depth=depth)
     x = linear_froude_krylov(box_surfaces(array), omega, np.asarray(inc.wavenumber), np.asarray(inc.direction),
                              db.water_depth, env.rho, env.g).reshape(omega.size, -1)
     f = amp[:, None] * x  # (nc, 6 nb)

@@ -34,6 +34,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._excitation import ramp
+from ._nonlinear_field import DEFAULT_TOLERANCE, DIRECT_BELOW, DirectField, build_expansion, local_field
 
 STRETCHING = ("wheeler", "extrapolation")
 
@@ -52,7 +53,9 @@ class IncidentWave(eqx.Module):
         direction: (2,) unit vector of propagation (cos beta, sin beta);
         water_depth: h [m] (finite);
         ramp_duration: [s], the first-order load's start-up ramp;
-        stretching: ``"wheeler"`` or ``"extrapolation"`` (static).
+        stretching: ``"wheeler"`` or ``"extrapolation"`` (static);
+        expansion: the local Chebyshev series of the field near the floats
+            (:class:`~._nonlinear_field.FieldExpansion`), or None to sum the components directly.
     """
 
     omega: jnp.ndarray
@@ -63,6 +66,14 @@ class IncidentWave(eqx.Module):
     water_depth: jnp.ndarray
     ramp_duration: jnp.ndarray
     stretching: str = eqx.field(static=True, default="wheeler")
+    expansion: object = None
+
+    def near(self, t, centres):
+        """The field at time t for points near the reference points ``centres`` (nb, 3), one per float: a
+        :class:`~._nonlinear_field.LocalField` with an expansion, else the direct sum (same interface)."""
+        if self.expansion is None:
+            return DirectField(self, jnp.asarray(t))
+        return local_field(self, t, centres)
 
     def _amplitudes(self, t):
         """r(t) a_c e^{i omega_c t} as (re, im), each (nc,)."""
@@ -119,8 +130,15 @@ class IncidentWave(eqx.Module):
 
 
 def incident_wave(omega, amplitude, *, heading_deg: float, water_depth: float, g: float, ramp_duration: float,
-                  stretching: str = "wheeler") -> IncidentWave:
-    """Host-side constructor: component frequencies (nc,) [rad/s] and complex amplitudes (nc,) [m] at the origin."""
+                  stretching: str = "wheeler", radius: float | None = None, depth: float | None = None,
+                  tolerance: float = DEFAULT_TOLERANCE) -> IncidentWave:
+    """Host-side constructor: component frequencies (nc,) [rad/s] and complex amplitudes (nc,) [m] at the origin.
+
+    ``radius`` and ``depth`` (both [m]): with ``DIRECT_BELOW`` components or more, the field is evaluated
+    through a local Chebyshev series (:mod:`._nonlinear_field`) for points within ``radius`` of a float's
+    reference point down to stretched depth ``-depth``, to ``tolerance`` of the summed amplitudes; without
+    them (or with fewer components) it is summed directly.
+    """
     from ..hydro import wavenumber
 
     if stretching not in STRETCHING:
@@ -133,7 +151,15 @@ def incident_wave(omega, amplitude, *, heading_deg: float, water_depth: float, g
     beta = np.radians(heading_deg)
     def f64(x):
         return jnp.asarray(np.asarray(x, dtype=float))
-    return IncidentWave(omega=f64(omega), wavenumber=f64(wavenumber(omega, water_depth, g)),
+    k = wavenumber(omega, water_depth, g)
+    expansion = None
+    if radius is not None and omega.size >= DIRECT_BELOW:
+        if depth is None:
+            raise ValueError("incident_wave: radius is given without depth. Suggested solution: give both, or neither "
+                             "to sum the components directly.")
+        expansion = build_expansion(omega, k, amplitude, water_depth=water_depth, radius=radius, depth=depth,
+                                    tolerance=tolerance)
+    return IncidentWave(omega=f64(omega), wavenumber=f64(k),
                         amplitude_re=f64(amplitude.real), amplitude_im=f64(amplitude.imag),
                         direction=f64([np.cos(beta), np.sin(beta)]), water_depth=f64(water_depth),
-                        ramp_duration=f64(ramp_duration), stretching=stretching)
+                        ramp_duration=f64(ramp_duration), stretching=stretching, expansion=expansion)
