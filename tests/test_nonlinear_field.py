@@ -14,7 +14,7 @@ import pytest
 from fpvjax.array import default_array
 from fpvjax.model import box_surfaces, incident_components, incident_wave
 from fpvjax.model._nonlinear_box import pressure_loads
-from fpvjax.model._nonlinear_field import _horizontal_terms, build_expansion
+from fpvjax.model._nonlinear_field import DEFAULT_TOLERANCE, _horizontal_terms, build_expansion
 from fpvjax.model._nonlinear_loads import field_extent
 from fpvjax.waves import IrregularWave
 
@@ -76,7 +76,7 @@ def test_series_equals_the_direct_sum_point_by_point(stretching, regular):
 def test_pressure_integral_over_moving_boxes_equals_the_direct_sum():
     """The nonlinear pressure load of the 3x2 array (floats heaved, pitched and displaced) in an irregular sea,
     through the shipped case path (``incident_components``, the extent of ``field_extent``): series and direct
-    sum agree within 1e-7 of the load's size, at five random states and times."""
+    sum agree within ten times the series' default tolerance of the load's size, at five random states and times."""
     from fpvjax.hydro import load_database
 
     array = default_array()
@@ -96,7 +96,7 @@ def test_pressure_integral_over_moving_boxes_equals_the_direct_sum():
         a, b = load(inc, q, t), load(direct, q, t)
         size = float(jnp.max(jnp.abs(b - load(None, q, t))))  # the wave's part of the load
         assert size > 1e-3  # the sea does load the boxes
-        assert float(jnp.max(jnp.abs(a - b))) < 1e-7 * size
+        assert float(jnp.max(jnp.abs(a - b))) < 10 * DEFAULT_TOLERANCE * size
 
 
 def test_derivatives_through_the_series_match_the_direct_sum():

@@ -446,7 +446,7 @@ def free_drift(db, array, height=0.1, period=1.55, duration=15.0):
     from fpvjax.hydro import wavenumber
     from fpvjax.sim import run_case
 
-    base = assemble(array, db)
+    base = assemble(array, db, forces=())  # the floats alone: no ropes, no mooring
     case = LoadCase("drift", "regular", wave_height=height, wave_period=period, duration=duration)
     out = {}
     for wl, m in (("linear", base), ("nonlinear", base.with_forces(nonlinear_pressure(array)))):

@@ -133,13 +133,39 @@ def _safe_ratio(num, den):
     return jnp.where(ok, num / jnp.where(ok, den, 1.0), 0.0)
 
 
-def _surface_height(field, points):
-    return jnp.zeros(points.shape[:-1]) if field is None else field.elevation(points)
-
-
 def incident_near(wave, t, origin):
     """The incident field at time t near the floats' reference points ``origin`` (nb, 3), or None (calm water)."""
     return None if wave is None else wave.near(t, origin)
+
+
+def _along(field, x):
+    """Coordinate along the wave's heading of points or vectors x (..., 3) (the field depends on it and z only)."""
+    d = field.wave.direction
+    return x[..., 0] * d[0] + x[..., 1] * d[1]
+
+
+def _wet_part(field, xi0, dxi, z0, dz, refine=None):
+    """Wet part (a, b) of lines (xi0 + s dxi, z0 + s dz), s in [0, 1], in the (heading, vertical) plane
+    (:func:`wet_interval`); xi0 and dxi are unused in calm water (``field`` None)."""
+    def gap(s):
+        z = z0 + s * dz
+        return z if field is None else z - field.elevation_xi(xi0 + s * dxi)
+
+    g0, g1 = gap(0.0), gap(1.0)
+    s = jnp.clip(_safe_ratio(g0, g0 - g1), 0.0, 1.0)
+    if field is not None:  # one regula-falsi step with the surface at the estimate (a flat surface needs none)
+        sel = slice(None) if refine is None else refine
+        sr, g0r, g1r = s[..., sel], g0[..., sel], g1[..., sel]
+        zm = z0[..., sel] + sr * dz[..., sel]
+        gm = zm - field.elevation_xi(xi0[..., sel] + sr * dxi[..., sel])
+        same = (gm > 0) == (g0r > 0)
+        upper = sr + (1.0 - sr) * _safe_ratio(gm, gm - g1r)
+        lower = sr * _safe_ratio(g0r, g0r - gm)
+        s = s.at[..., sel].set(jnp.clip(jnp.where(same, upper, lower), 0.0, 1.0))
+    wet0, wet1 = g0 <= 0.0, g1 <= 0.0
+    a = jnp.where(wet0, 0.0, jnp.where(wet1, s, 1.0))
+    b = jnp.where(wet0, jnp.where(wet1, 1.0, s), 1.0)
+    return a, b
 
 
 def wet_interval(field, start, direction, refine=None):
@@ -150,23 +176,9 @@ def wet_interval(field, start, direction, refine=None):
     deck lines; along a wall, whose horizontal extent is its height times the tilt, the surface is linear
     to well below the quadrature error and the interpolated crossing is already exact for it.
     """
-    end = start + direction
-    g0 = start[..., 2] - _surface_height(field, start)
-    g1 = end[..., 2] - _surface_height(field, end)
-    s = jnp.clip(_safe_ratio(g0, g0 - g1), 0.0, 1.0)
-    if field is not None:  # one regula-falsi step with the surface at the estimate (a flat surface needs none)
-        sel = slice(None) if refine is None else refine
-        sr, g0r, g1r = s[..., sel], g0[..., sel], g1[..., sel]
-        pm = start[..., sel, :] + sr[..., None] * direction[..., sel, :]
-        gm = pm[..., 2] - _surface_height(field, pm)
-        same = (gm > 0) == (g0r > 0)
-        upper = sr + (1.0 - sr) * _safe_ratio(gm, gm - g1r)
-        lower = sr * _safe_ratio(g0r, g0r - gm)
-        s = s.at[..., sel].set(jnp.clip(jnp.where(same, upper, lower), 0.0, 1.0))
-    wet0, wet1 = g0 <= 0.0, g1 <= 0.0
-    a = jnp.where(wet0, 0.0, jnp.where(wet1, s, 1.0))
-    b = jnp.where(wet0, jnp.where(wet1, 1.0, s), 1.0)
-    return a, b
+    if field is None:
+        return _wet_part(None, None, None, start[..., 2], direction[..., 2], refine)
+    return _wet_part(field, _along(field, start), _along(field, direction), start[..., 2], direction[..., 2], refine)
 
 
 def _cross(a, b):
@@ -211,16 +223,42 @@ def wet_points_and_field(surfaces: BoxSurfaces, q, wave, t):
 def pressure_loads(surfaces: BoxSurfaces, q, wave, t, rho, g):
     """Generalised force (nb, 6) of pressure and weight on every float at coordinates q (nb, 6) (module doc).
 
-    ``wave`` is an :class:`~fpvjax.model._nonlinear_wave.IncidentWave` or None (calm water).
+    ``wave`` is an :class:`~fpvjax.model._nonlinear_wave.IncidentWave` or None (calm water).  Computed in
+    scalars per point: the field needs only each point's height and its coordinate along the heading (two
+    rows of the rotation applied to the lines), and force and moment are summed in the float's frame
+    (the normals and the lines' moment arms are fixed there), then rotated once.
     """
-    points, area, normal, origin, rot, field = wet_points_and_field(surfaces, q, wave, t)
-    p = -points[..., 2] + (0.0 if field is None else field.pressure(points))  # p / (rho g) [m]
-    df = -(rho * g) * (p * area)[..., None] * normal[..., None, :]
-    force = jnp.sum(df, axis=(1, 2))
-    moment = jnp.sum(_cross(points - origin[:, None, None, :], df), axis=(1, 2))
-    weight = surfaces.mass[:, None] * g * jnp.array([0.0, 0.0, -1.0])
-    moment = moment + _cross(jnp.einsum("bij,bj->bi", rot, surfaces.com), weight)
-    return jnp.concatenate([force + weight, moment], axis=-1)
+    rot = rotation_matrix(q[:, 3:])
+    origin = surfaces.rest_position + q[:, :3]
+    start, direction = surfaces.start, surfaces.direction
+
+    def row(r, x):  # r (nb, 3) applied to the lines' local vectors x (nb, nl, 3)
+        return jnp.sum(r[:, None, :] * x, axis=-1)
+
+    z0, dz = origin[:, 2:] + row(rot[:, 2], start), row(rot[:, 2], direction)
+    field = incident_near(wave, t, origin)
+    if field is None:
+        xi0 = dxi = None
+    else:
+        d = field.wave.direction
+        u = d[0] * rot[:, 0] + d[1] * rot[:, 1]  # the heading in the float's frame
+        xi0, dxi = _along(field, origin)[:, None] + row(u, start), row(u, direction)
+    a, b = _wet_part(field, xi0, dxi, z0, dz, _long_lines(surfaces))
+    node, weight = jnp.asarray(surfaces.node), jnp.asarray(surfaces.weight)
+    s = a[..., None] + (b - a)[..., None] * node  # (nb, nl, na)
+    z = z0[..., None] + s * dz[..., None]
+    p = -z if field is None else field.pressure_xi(xi0[..., None] + s * dxi[..., None], z) - z  # p / (rho g) [m]
+    length = jnp.sqrt(jnp.sum(direction**2, axis=-1))
+    w = -(rho * g) * p * (surfaces.width * length * (b - a))[..., None] * weight  # -p dS per point [N]
+    w_line, ws_line = jnp.sum(w, axis=-1), jnp.sum(w * s, axis=-1)  # (nb, nl)
+    normal = surfaces.normal
+    force = jnp.einsum("bl,blk->bk", w_line, normal)
+    moment = jnp.einsum("bl,blk->bk", w_line, _cross(start, normal)) + jnp.einsum("bl,blk->bk", ws_line,
+                                                                                 _cross(direction, normal))
+    force, moment = jnp.einsum("bij,bj->bi", rot, force), jnp.einsum("bij,bj->bi", rot, moment)
+    weight_force = surfaces.mass[:, None] * g * jnp.array([0.0, 0.0, -1.0])
+    moment = moment + _cross(jnp.einsum("bij,bj->bi", rot, surfaces.com), weight_force)
+    return jnp.concatenate([force + weight_force, moment], axis=-1)
 
 
 def float_pressure_load(surfaces: BoxSurfaces, i, q, wave, t, rho, g):

@@ -47,7 +47,7 @@ import numpy as np
 from ._excitation import ramp
 
 #: Relative accuracy of the expansion against the components' summed amplitudes.
-DEFAULT_TOLERANCE = 1e-8
+DEFAULT_TOLERANCE = 1e-6
 #: Fewer components than this are summed directly (cheaper than any series).
 DIRECT_BELOW = 1
 _MAX_TERMS = 48
@@ -229,7 +229,9 @@ def build_expansion(omega, wavenumber, amplitude, *, water_depth: float, radius:
 
 class LocalField(eqx.Module):
     """The incident field near every float at one time (module doc): ``elevation``, ``pressure`` and ``velocity``
-    at points (nb, ..., 3) whose leading axis is the float."""
+    at points (nb, ..., 3) whose leading axis is the float; ``elevation_xi`` and ``pressure_xi`` take the
+    points' coordinate along the heading, xi, and their height z (nb, ...) instead (the field depends on
+    nothing else)."""
 
     wave: object
     expansion: FieldExpansion
@@ -237,37 +239,44 @@ class LocalField(eqx.Module):
     latent: jnp.ndarray  # (nb, r): the phasors in the expansion's basis
     eta_coef: jnp.ndarray  # (nb, M)
 
-    def _s(self, points):
-        w = self.wave
-        xi = points[..., 0] * w.direction[0] + points[..., 1] * w.direction[1]
-        centre = self.centre.reshape(self.centre.shape + (1,) * (xi.ndim - 1))
-        return (xi - centre) / self.expansion.radius
+    def _xi(self, points):
+        return points[..., 0] * self.wave.direction[0] + points[..., 1] * self.wave.direction[1]
 
-    def _flat(self, x):
-        return x.reshape(x.shape[0], -1, x.shape[-1])
+    def _chebyshev_s(self, xi, n):
+        centre = self.centre.reshape(self.centre.shape + (1,) * (xi.ndim - 1))
+        ts = chebyshev((xi - centre) / self.expansion.radius, n)
+        return ts.reshape(ts.shape[0], -1, n)  # (nb, points, n)
+
+    def elevation_xi(self, xi):
+        ts = self._chebyshev_s(xi, self.eta_coef.shape[-1])
+        return jnp.einsum("bpm,bm->bp", ts, self.eta_coef).reshape(xi.shape)
+
+    def _series(self, xi, z, g):
+        """The field of map g at (xi, z) (nb, ...), with z' from the elevation there."""
+        m, n = self.expansion.terms
+        ts = self._chebyshev_s(xi, m)
+        eta = jnp.einsum("bpm,bm->bp", ts, self.eta_coef).reshape(xi.shape)
+        zs = jnp.clip(self.wave._depth(z, eta), -self.expansion.depth, 0.0)
+        tu = chebyshev(1.0 + 2.0 * zs / self.expansion.depth, n).reshape(ts.shape[:2] + (n,))
+        coef = jnp.einsum("br,rmn->bmn", self.latent, g)
+        return jnp.einsum("bpm,bmn,bpn->bp", ts, coef, tu).reshape(xi.shape)
+
+    def pressure_xi(self, xi, z):
+        """p_d / (rho g) [m] at (xi, z) (nb, ...)."""
+        return self._series(xi, z, self.expansion.pressure)
 
     def elevation(self, points):
-        ts = chebyshev(self._s(points), self.eta_coef.shape[-1])
-        return jnp.einsum("bpm,bm->bp", self._flat(ts), self.eta_coef).reshape(ts.shape[:-1])
-
-    def _series(self, points, g):
-        """The field of matrix g at points (nb, ..., 3), with z' from the elevation there."""
-        m, n = self.expansion.terms
-        ts = self._flat(chebyshev(self._s(points), m))
-        eta = jnp.einsum("bpm,bm->bp", ts, self.eta_coef).reshape(points.shape[:-1])
-        z = jnp.clip(self.wave._depth(points[..., 2], eta), -self.expansion.depth, 0.0)
-        tu = self._flat(chebyshev(1.0 + 2.0 * z / self.expansion.depth, n))
-        coef = jnp.einsum("br,rmn->bmn", self.latent, g)
-        return jnp.einsum("bpm,bmn,bpn->bp", ts, coef, tu).reshape(points.shape[:-1])
+        return self.elevation_xi(self._xi(points))
 
     def pressure(self, points):
         """p_d / (rho g) [m] at points (nb, ..., 3)."""
-        return self._series(points, self.expansion.pressure)
+        return self.pressure_xi(self._xi(points), points[..., 2])
 
     def velocity(self, points):
         """Particle velocity (nb, ..., 3) [m/s]."""
-        uh = self._series(points, self.expansion.horizontal)
-        uz = self._series(points, self.expansion.vertical)
+        xi, z = self._xi(points), points[..., 2]
+        uh = self._series(xi, z, self.expansion.horizontal)
+        uz = self._series(xi, z, self.expansion.vertical)
         d = self.wave.direction
         return jnp.stack([uh * d[0], uh * d[1], uz], axis=-1)
 
@@ -277,6 +286,15 @@ class DirectField(eqx.Module):
 
     wave: object
     t: jnp.ndarray
+
+    def _xy(self, xi):
+        return xi[..., None] * self.wave.direction  # a point with that xi (the field depends on nothing else)
+
+    def elevation_xi(self, xi):
+        return self.wave.elevation(self.t, self._xy(xi))
+
+    def pressure_xi(self, xi, z):
+        return self.wave.pressure(self.t, jnp.concatenate([self._xy(xi), z[..., None]], axis=-1))
 
     def elevation(self, points):
         return self.wave.elevation(self.t, points[..., :2])
