@@ -116,14 +116,16 @@ def test_derivatives_through_the_series_match_the_direct_sum():
         return jnp.sum(jnp.sin(3.0 * wave.near(t, centre).pressure(pts)))
 
     x0 = jnp.array([6.1, 0.05, -0.02, 0.003])
-    gd = jax.grad(lambda x: total(direct, x))(x0)
-    gs = jax.grad(lambda x: total(series, x))(x0)
-    js = jax.jacfwd(lambda x: total(series, x))(x0)
+    f = jax.jit(lambda x: total(series, x))
+    gd = jax.jit(jax.grad(lambda x: total(direct, x)))(x0)
+    gs = jax.jit(jax.grad(f))(x0)
+    js = jax.jit(jax.jacfwd(f))(x0)
     scale = float(jnp.max(jnp.abs(gd)))
     assert float(jnp.max(jnp.abs(gs - gd))) < 1e-6 * scale
     assert float(jnp.max(jnp.abs(js - gs))) < 1e-10 * scale
     h = 1e-5
-    fd = np.array([(total(series, x0.at[i].add(h)) - total(series, x0.at[i].add(-h))) / (2 * h) for i in range(4)])
+    steps = jnp.eye(4) * h
+    fd = np.asarray((jax.vmap(f)(x0 + steps) - jax.vmap(f)(x0 - steps)) / (2 * h))
     assert np.max(np.abs(fd - np.asarray(gs))) < 1e-5 * scale
 
 
