@@ -150,11 +150,12 @@ def table(ref: dict) -> str:
 
 def cost_table(out: dict) -> str:
     rows = ["| case | components | simulated [s] | linear [s] | nonlinear [s] | ratio (median of pairs) | target | "
-            "linear RHS [us] | nonlinear element [us] | of it in calm water [us] |",
-            "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+            "linear RHS [us] | nonlinear element [us] | of it in calm water [us] | series M x N, rank |",
+            "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
     for name, c in out["cases"].items():
         r = c.get("per_rhs", {})
         us = [_fmt(r.get(k)) for k in ("linear_vector_field_us", "nonlinear_element_us", "calm_element_us")]
+        us.append(f"{r['series_terms'][0]} x {r['series_terms'][1]}, {r['series_rank']}" if "series_terms" in r else "-")
         rows.append(f"| {name} | {c['components']} | {c['duration_s']:g} | {statistics.median(c['run_s']['linear']):.1f} | "
                     f"{statistics.median(c['run_s']['nonlinear']):.1f} | {c['median_ratio']:.2f} | <= {c['target_ratio']:g} | "
                     + " | ".join(us) + " |")
