@@ -204,9 +204,8 @@ def snatch_section(array, db, duration, log):
     ref = runs["reference"][0]
     for name, (tens, n_events, steps) in runs.items():
         peak_ref, peak = ref.max(axis=0), tens.max(axis=0)
-        loaded = peak_ref > 0.1 * peak_ref.max()
         out[name] = {"steps": steps, "snatch_events": n_events,
-                     "peak_tension_max_rel_error": float(np.max(np.abs(peak - peak_ref)[loaded] / peak_ref[loaded])),
+                     "peak_tension_max_rel_error": float(np.max(np.abs(peak - peak_ref)[keep] / peak_ref[keep])),
                      "peak_tension_max_N": float(peak.max())}
         log(f"snatch {name}: {out[name]}")
     return out

@@ -42,6 +42,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._kinematics import rotation_matrix
+from ._nonlinear_field import along_heading
 
 
 @dataclass(frozen=True)
@@ -140,8 +141,7 @@ def incident_near(wave, t, origin):
 
 def _along(field, x):
     """Coordinate along the wave's heading of points or vectors x (..., 3) (the field depends on it and z only)."""
-    d = field.wave.direction
-    return x[..., 0] * d[0] + x[..., 1] * d[1]
+    return along_heading(field.wave.direction, x)
 
 
 def _wet_part(field, xi0, dxi, z0, dz, refine=None):

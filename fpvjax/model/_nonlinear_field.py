@@ -48,8 +48,6 @@ from ._excitation import ramp
 
 #: Relative accuracy of the expansion against the components' summed amplitudes.
 DEFAULT_TOLERANCE = 1e-6
-#: Fewer components than this are summed directly (cheaper than any series).
-DIRECT_BELOW = 1
 _MAX_TERMS = 48
 
 
@@ -61,13 +59,25 @@ def chebyshev(x, n: int):
     return jnp.stack(out[:n], axis=-1)
 
 
-def _profiles(k, h, z):
-    """The three depth profiles of ``_nonlinear_wave`` (pressure, horizontal and vertical velocity) at z' (nz,)
-    for wavenumbers k (nc,) -> three (nc, nz) arrays (numpy, the overflow-free forms)."""
-    a = np.exp(np.outer(k, z))
-    e2 = np.exp(-2.0 * k * h)[:, None]
+def along_heading(direction, x):
+    """Coordinate along the heading ``direction`` (2,) of points or vectors x (..., >= 2)."""
+    return x[..., 0] * direction[0] + x[..., 1] * direction[1]
+
+
+def depth_profiles(k, h, z):
+    """cosh k(z'+h)/cosh kh, cosh k(z'+h)/sinh kh, sinh k(z'+h)/sinh kh (pressure, horizontal and vertical
+    velocity) at z' (...) for wavenumbers k (nc,) -> three (..., nc) arrays.  z' is clamped at 0 (every point in
+    the water has z' <= 0; it guards the exponential), and e^{-k(z'+2h)} = e^{-2kh} / e^{kz'} costs one
+    exponential per point and component."""
+    a = jnp.exp(k * jnp.minimum(z, 0.0)[..., None])
+    e2 = jnp.exp(-2.0 * k * h)
     b = e2 / a
     return (a + b) / (1.0 + e2), (a + b) / (1.0 - e2), (a - b) / (1.0 - e2)
+
+
+def _profiles(k, h, z):
+    """:func:`depth_profiles` on the host: three (nc, nz) numpy arrays for z' (nz,)."""
+    return [np.asarray(f).T for f in depth_profiles(jnp.asarray(k), h, jnp.asarray(z))]
 
 
 def _cheb_coefficients(values):
@@ -94,7 +104,8 @@ def _depth_terms(k, h, depth, weight, tolerance):
         if max(errors) <= tolerance:
             return n, np.stack(coef)
     raise ValueError(f"the depth profiles need more than {_MAX_TERMS} Chebyshev terms for tolerance {tolerance:g}. "
-                     "Suggested solution: loosen the tolerance, or sum the components directly (expansion=False).")
+                     "Suggested solution: loosen the tolerance (incident_wave(tolerance=...)), or sum the components directly "
+                     "(incident_wave without radius and depth).")
 
 
 def _horizontal_terms(kr, weight, tolerance):
@@ -108,7 +119,8 @@ def _horizontal_terms(kr, weight, tolerance):
     ok = np.nonzero(bound[: _MAX_TERMS + 1] <= tolerance)[0]
     if ok.size == 0:
         raise ValueError(f"k R = {kr.max():.3g} needs more than {_MAX_TERMS} Chebyshev terms across the float for "
-                         f"tolerance {tolerance:g}. Suggested solution: sum the components directly (expansion=False).")
+                         f"tolerance {tolerance:g}. Suggested solution: sum the components directly (incident_wave without "
+                         "radius and depth).")
     n = max(int(ok[0]), 1)
     eps = np.where(m[:n] == 0, 1.0, 2.0)
     return n, eps * (-1j) ** m[:n] * j[:, :n]
@@ -234,13 +246,16 @@ class LocalField(eqx.Module):
     nothing else)."""
 
     wave: object
-    expansion: FieldExpansion
     centre: jnp.ndarray  # (nb,) xi of each float's reference point [m]
     latent: jnp.ndarray  # (nb, r): the phasors in the expansion's basis
     eta_coef: jnp.ndarray  # (nb, M)
 
+    @property
+    def expansion(self) -> FieldExpansion:
+        return self.wave.expansion
+
     def _xi(self, points):
-        return points[..., 0] * self.wave.direction[0] + points[..., 1] * self.wave.direction[1]
+        return along_heading(self.wave.direction, points)
 
     def _chebyshev_s(self, xi, n):
         centre = self.centre.reshape(self.centre.shape + (1,) * (xi.ndim - 1))
@@ -308,10 +323,10 @@ class DirectField(eqx.Module):
 
 def local_field(wave, t, centres) -> LocalField:
     """The :class:`LocalField` of ``wave`` (with an expansion) at time t around reference points (nb, 3)."""
-    xi = centres[:, 0] * wave.direction[0] + centres[:, 1] * wave.direction[1]
+    xi = along_heading(wave.direction, centres)
     s, c = sincos(wave.omega * t - xi[:, None] * wave.wavenumber)  # (nb, nc)
     r = ramp(t, wave.ramp_duration)
     ar, ai = r * wave.amplitude_re, r * wave.amplitude_im
     basis = wave.expansion.basis
     latent = (ar * c - ai * s) @ basis[0] + (ar * s + ai * c) @ basis[1]
-    return LocalField(wave=wave, expansion=wave.expansion, centre=xi, latent=latent, eta_coef=latent @ wave.expansion.eta)
+    return LocalField(wave=wave, centre=xi, latent=latent, eta_coef=latent @ wave.expansion.eta)

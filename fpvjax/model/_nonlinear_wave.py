@@ -34,7 +34,14 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._excitation import ramp
-from ._nonlinear_field import DEFAULT_TOLERANCE, DIRECT_BELOW, DirectField, build_expansion, local_field
+from ._nonlinear_field import (
+    DEFAULT_TOLERANCE,
+    DirectField,
+    along_heading,
+    build_expansion,
+    depth_profiles,
+    local_field,
+)
 
 STRETCHING = ("wheeler", "extrapolation")
 
@@ -83,8 +90,7 @@ class IncidentWave(eqx.Module):
 
     def _phases(self, xy):
         """cos and sin of k_c xi for points (..., 2) -> (..., nc) each."""
-        xi = xy[..., 0] * self.direction[0] + xy[..., 1] * self.direction[1]
-        kx = xi[..., None] * self.wavenumber
+        kx = along_heading(self.direction, xy)[..., None] * self.wavenumber
         return jnp.cos(kx), jnp.sin(kx)
 
     def elevation(self, t, xy):
@@ -100,13 +106,8 @@ class IncidentWave(eqx.Module):
         return jnp.minimum(z, 0.0)
 
     def _profiles(self, zs):
-        """cosh k(z'+h)/cosh kh, cosh k(z'+h)/sinh kh, sinh k(z'+h)/sinh kh at z' (...) -> (..., nc)."""
-        k, h = self.wavenumber, self.water_depth
-        zc = jnp.minimum(zs, 0.0)[..., None]  # z' <= 0 for every point in the water; guards exp overflow
-        a = jnp.exp(k * zc)
-        e2 = jnp.exp(-2.0 * k * h)  # per component; e^{-k(z'+2h)} = e2 / a: one exponential per point
-        b = e2 / a
-        return (a + b) / (1.0 + e2), (a + b) / (1.0 - e2), (a - b) / (1.0 - e2)
+        """The depth profiles (:func:`~._nonlinear_field.depth_profiles`) at z' (...) -> three (..., nc)."""
+        return depth_profiles(self.wavenumber, self.water_depth, zs)
 
     def pressure(self, t, points):
         """Dynamic pressure divided by rho g, p_d / (rho g) [m], at points (..., 3) -> (...)."""
@@ -134,10 +135,9 @@ def incident_wave(omega, amplitude, *, heading_deg: float, water_depth: float, g
                   tolerance: float = DEFAULT_TOLERANCE) -> IncidentWave:
     """Host-side constructor: component frequencies (nc,) [rad/s] and complex amplitudes (nc,) [m] at the origin.
 
-    ``radius`` and ``depth`` (both [m]): with ``DIRECT_BELOW`` components or more, the field is evaluated
-    through a local Chebyshev series (:mod:`._nonlinear_field`) for points within ``radius`` of a float's
-    reference point down to stretched depth ``-depth``, to ``tolerance`` of the summed amplitudes; without
-    them (or with fewer components) it is summed directly.
+    ``radius`` and ``depth`` (both [m]): the field is evaluated through a local Chebyshev series
+    (:mod:`._nonlinear_field`) for points within ``radius`` of a float's reference point down to stretched
+    depth ``-depth``, to ``tolerance`` of the summed amplitudes; without them it is summed directly.
     """
     from ..hydro import wavenumber
 
@@ -153,7 +153,7 @@ def incident_wave(omega, amplitude, *, heading_deg: float, water_depth: float, g
         return jnp.asarray(np.asarray(x, dtype=float))
     k = wavenumber(omega, water_depth, g)
     expansion = None
-    if radius is not None and omega.size >= DIRECT_BELOW:
+    if radius is not None:
         if depth is None:
             raise ValueError("incident_wave: radius is given without depth. Suggested solution: give both, or neither "
                              "to sum the components directly.")
