@@ -37,49 +37,51 @@ RESULTS = HERE / "results"
 DOC = HERE.parent / "docs" / "nonlinear-waves.md"
 
 
-def _per_call_us(f, args, n=2000, repeats=5):
-    """Best per-call time [us] of jitted ``f(*args)`` over ``n`` chained calls inside one compiled loop (each
-    call's inputs depend on the last output, so nothing is hoisted; no Python dispatch in the figure)."""
+def _element_loop(f, args, n):
+    """Like ``explicit_floor.rhs_loop`` for any ``f(*args)``: a compiled loop of ``n`` calls, each call's inputs
+    moved by its output (nothing is hoisted); calling it returns the seconds it took."""
     import jax.numpy as jnp
 
+    @jax.jit
     def loop(args):
-        def body(i, carry):
-            a, acc = carry
+        def body(i, a):
             x = sum(jnp.sum(leaf) for leaf in jax.tree_util.tree_leaves(f(*a)))
-            return jax.tree_util.tree_map(lambda u: u + 1e-30 * x, a), acc + x
-        return jax.lax.fori_loop(0, n, body, (args, 0.0))[1]
+            return jax.tree_util.tree_map(lambda u: u + 1e-30 * x, a)
+        return jax.lax.fori_loop(0, n, body, args)
 
-    g = jax.jit(loop)
-    jax.block_until_ready(g(args))
-    best = float("inf")
-    for _ in range(repeats):
+    jax.block_until_ready(loop(args))
+
+    def run():
         t0 = time.perf_counter()
-        jax.block_until_ready(g(args))
-        best = min(best, (time.perf_counter() - t0) / n)
-    return best * 1e6
+        jax.block_until_ready(loop(args))
+        return time.perf_counter() - t0
+
+    return run
 
 
-def rhs_costs(case, array, db, models) -> dict:
+def rhs_costs(case, array, db, models, n=2000) -> dict:
     """Per right-hand-side cost [us]: the linear model's vector field, the nonlinear pressure element in the
-    case's wave and in calm water (the wetted-surface geometry alone), at a displaced state."""
+    case's wave and in calm water (the wetted-surface geometry alone), at a displaced state; interleaved rounds,
+    the best of each (``explicit_floor.rhs_costs``)."""
     import equinox as eqx
     import jax.numpy as jnp
     import numpy as np
+    from explicit_floor import rhs_loop
+    from explicit_floor import rhs_costs as interleaved_best
 
     from fpvjax.model._nonlinear_loads import NonlinearPressure, bind_wave_field
 
-    lin = models["linear"]
     nl = bind_wave_field(models["nonlinear"], case.wave(), db, array, duration=20.0)
     element = next(f for f in nl.forces if isinstance(f, NonlinearPressure))
     calm = eqx.tree_at(lambda e: e.drive, element, None, is_leaf=lambda x: x is None)
     q = jnp.asarray(np.random.default_rng(0).normal(size=(array.n_floats, 6)) * [0.05, 0.05, 0.01, 0.05, 0.05, 0.05])
-    y = eqx.tree_at(lambda s: s.q, lin.initial_state(), q)
-    minv, t = lin.inverse_mass_matrix(), jnp.asarray(12.3)
+    t = jnp.asarray(12.3)
+    loops = {"linear_vector_field_us": rhs_loop(models["linear"], q, None, n_eval=n),
+             "nonlinear_element_us": _element_loop(lambda t, q: element(t, q, q, None, nl)[0], (t, q), n),
+             "calm_element_us": _element_loop(lambda t, q: calm(t, q, q, None, nl)[0], (t, q), n)}
+    out = {k: 1e6 * v for k, v in interleaved_best(loops, n, rounds=5).items()}
     inc = element.drive.incident
-    out = {"linear_vector_field_us": _per_call_us(lambda t, y: lin.vector_field(t, y, (None, minv)), (t, y)),
-           "nonlinear_element_us": _per_call_us(lambda t, q: element(t, q, q, None, nl)[0], (t, q)),
-           "calm_element_us": _per_call_us(lambda t, q: calm(t, q, q, None, nl)[0], (t, q)),
-           "components": int(inc.omega.size)}
+    out["components"] = int(inc.omega.size)
     if inc.expansion is not None:
         out["series_terms"], out["series_rank"] = list(inc.expansion.terms), inc.expansion.rank
     print(f"  per right-hand side: linear vector field {out['linear_vector_field_us']:.1f} us, nonlinear element "
