@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 
 from fpvjax.calibrate import _restart
-from fpvjax.calibrate._noise import difference_noise, noise_floor_loss
+from fpvjax.calibrate._noise import channel_noise, difference_noise, noise_floor_loss, periodic_noise
+from fpvjax.fit import FitParameter
 from fpvjax.fit._lm import Outcome
 
 
@@ -34,6 +35,45 @@ def test_noise_floor_is_the_loss_of_the_noise_alone():
     assert difference_noise(preps[0].y["c0"]) == pytest.approx(0.01, rel=0.05)
 
 
+def _snatching(seed, sigma=0.05, period=1.55, rate=50.0, duration=9.3, doubled=True):
+    """A period-doubled snatching tension sampled at ``rate``: smooth swell, then a sharp spike every other wave
+    (every wave when not ``doubled``), with ringing after it, a slow start-up transient and white noise of ``sigma``."""
+    rng = np.random.default_rng(seed)
+    t = 10.7 + np.arange(int(duration * rate)) / rate
+    w = 2 * np.pi / period
+    phase = (t / period) % (2.0 if doubled else 1.0)
+    spike = np.exp(-((phase - 0.3) / 0.02) ** 2) * 3.0
+    ring = np.where(phase > 0.3, np.exp(-(phase - 0.3) * 2) * np.sin(2 * np.pi * 23.0 * (phase - 0.3) * period), 0.0)
+    clean = 1.0 + 0.4 * np.sin(w * t) + spike + ring + 0.3 * np.exp(-(t - 10.7) / 4.0)
+    return t, clean, clean + rng.normal(0.0, sigma, t.size)
+
+
+def test_periodic_noise_sees_through_snatches_that_third_differences_count_as_noise():
+    """A regular wave's snatching rope: third differences take the spikes and ringing for noise (an upper bound
+    several times the truth); the k T-periodic fit recovers the noise within 12 % (the response repeats every
+    second wave), on period-doubled and plain records and over seeds; a clean record leaves almost nothing."""
+    for seed in range(4):
+        for doubled in (True, False):
+            t, clean, y = _snatching(seed, doubled=doubled)
+            assert difference_noise(y) > 3 * 0.05
+            assert periodic_noise(t, y, 1.55) == pytest.approx(0.05, rel=0.12), (seed, doubled)
+            # period doubling is why the subharmonics are tried: with T alone the spikes are not periodic
+            if doubled:
+                assert periodic_noise(t, y, 1.55, subharmonics=(1,)) > 3 * 0.05
+    t, clean, _ = _snatching(0)
+    assert periodic_noise(t, clean, 1.55) < 5e-3
+    assert math.isnan(periodic_noise(t[:40], clean[:40], 1.55))  # too short for any period: no estimate
+
+
+def test_channel_noise_takes_the_tighter_bound_on_regular_runs_only():
+    t, _, y = _snatching(1)
+    prep = SimpleNamespace(t={"rope": t}, y={"rope": y}, mask={"rope": np.ones(t.size, bool)},
+                           case=SimpleNamespace(kind="regular", wave_period=1.55))
+    assert channel_noise(prep, "rope") == pytest.approx(periodic_noise(t, y, 1.55))
+    prep.case = SimpleNamespace(kind="irregular", wave_period=1.55)  # no period to fold on
+    assert channel_noise(prep, "rope") == pytest.approx(difference_noise(y))
+
+
 def _outcome(x, loss, iterations=3, forward=2, jacobian=4):
     return Outcome(x=np.asarray(x, float), loss=loss, residuals=None, jacobian=None, predictions={},
                    history=[{"iteration": 0, "loss": 10 * loss, "x": np.asarray(x, float), "forward": 0, "jacobian": 1,
@@ -43,10 +83,15 @@ def _outcome(x, loss, iterations=3, forward=2, jacobian=4):
 
 
 class _Problem(SimpleNamespace):
-    """The parts of a CalibrationProblem the restart reads: names, x0, losses, rounding state and a loss."""
+    """The parts of a CalibrationProblem the restart reads: names, parameters, x0, losses, rounding state, a loss and
+    its profiled forward (the offsets returned as given)."""
 
     def loss(self, x, count=True):
         return self.loss_at(np.asarray(x))
+
+    def profiled_forward(self, x, count=True):
+        self.forwards = getattr(self, "forwards", 0) + 1
+        return np.asarray(x, float), np.array([math.sqrt(self.loss_at(np.asarray(x)))]), {}, True
 
 
 def _stub(monkeypatch, floor, stats_x, refit_loss):
@@ -72,8 +117,8 @@ def _stub(monkeypatch, floor, stats_x, refit_loss):
         calls["refit"].append(np.asarray(x0))
         return _outcome(x0, refit_loss, iterations=2)
 
-    problem = _Problem(names=["k"], x0=np.array([0.0, 0.0, 0.0]), losses=(("time", 1.0),), groups=[], rounding=[],
-                       loss_at=lambda x: 0.07 if x[0] > 1.5 else refit_loss)
+    problem = _Problem(names=["k"], parameters=[FitParameter("k", "N/m", 1.0)], x0=np.array([0.0, 0.0, 0.0]),
+                       losses=(("time", 1.0),), groups=[], rounding=[], loss_at=lambda x: 0.07 if x[0] > 1.5 else refit_loss)
     return problem, refit, calls
 
 
@@ -81,7 +126,9 @@ def test_a_fit_near_the_noise_floor_is_not_restarted(monkeypatch):
     problem, refit, calls = _stub(monkeypatch, floor=0.002, stats_x=[1.0, 0.0, 0.0], refit_loss=0.0022)
     first = _outcome([2.0, 0.01, -0.01], 0.0025)  # 1.25 floors: within RESTART_RATIO
     kept, record = _restart.statistics_restart(None, ["k"], {}, problem, first, "lm", {}, False, refit)
-    assert kept is first and record == {} and calls["stats"] == 0 and not calls["refit"]
+    assert kept is first and calls["stats"] == 0 and not calls["refit"]
+    assert record["tried"] == [] and record["kept"] == "first" and record["noise_floor_loss"] == 0.002
+    assert _restart.far_above_the_floor(record) is None
 
 
 def test_a_fit_far_above_the_floor_restarts_from_the_statistics_fit_and_keeps_the_better(monkeypatch):
@@ -106,6 +153,39 @@ def test_a_restart_that_does_no_better_is_discarded(monkeypatch):
     assert record["kept"] == "first" and kept.loss == pytest.approx(0.0706)
     np.testing.assert_array_equal(kept.x, first.x)
     assert kept.counts["jacobian"] == 12  # the restart's cost is still counted
+    # still far above the floor: every fitted parameter scanned (nothing lower, so no third fit), and a warning
+    n_scan = len(_restart.SCAN_FACTORS)
+    assert record["tried"] == ["statistics", "scans"] and record["scans"]["forwards"] == n_scan == problem.forwards
+    assert record["scans"]["moves"] == [] and len(calls["refit"]) == 1 and kept.counts["forward"] == 6 + n_scan
+    warning = _restart.far_above_the_floor(record)
+    assert "35.3 times the records' noise floor" in warning and "statistics and scans restarts" in warning
+
+
+def test_scans_find_a_narrow_well_and_the_fit_from_there_is_kept(monkeypatch):
+    """A loss with a well 5 % wide at 0.78 times the first fit's value, which neither the first fit nor the statistics
+    restart reached: the scan lands in it, the time fit from there is kept, and the path and costs add up."""
+    problem, refit, calls = _stub(monkeypatch, floor=0.002, stats_x=[1.2, 0.0, 0.0], refit_loss=0.09)
+    par = problem.parameters[0]
+    first = _outcome([par.unconstrained(150.0), 0.01, -0.01], 0.0706, iterations=3)
+    well = par.unconstrained(0.78 * 150.0)
+    problem.loss_at = lambda x: 0.0021 if abs(x[0] - well) < 0.025 else 0.0706
+
+    def refit_into_the_well(x0):
+        calls["refit"].append(np.asarray(x0))
+        inside = abs(x0[0] - well) < 0.025
+        return _outcome([well, 0.0, 0.0] if inside else x0, 0.0021 if inside else 0.09, iterations=4 if inside else 2)
+
+    kept, record = _restart.statistics_restart(None, ["k"], {}, problem, first, "lm", {}, False, refit_into_the_well)
+    assert record["kept"] == "scan" and record["final_loss"] == pytest.approx(0.0021)
+    assert record["scans"]["moves"] == [{"parameter": "k", "factor": 0.78, "loss": pytest.approx(0.0021)}]
+    # the third fit starts at the scanned value with the offsets back at 0
+    np.testing.assert_allclose(calls["refit"][1], [par.unconstrained(0.78 * 150.0), 0.0, 0.0])
+    assert kept.loss == pytest.approx(0.0021) and kept.iterations == 3 + 5 + 2 + 4
+    n_scan = len(_restart.SCAN_FACTORS)
+    assert kept.counts == {"forward": 4 * 2 + n_scan, "jacobian": 4 * 4, "gradient": 0}
+    assert kept.history[0]["loss"] == pytest.approx(0.706)  # the path starts at the user's start
+    assert kept.history[-1]["jacobian"] == 12 + 1 and kept.history[-1]["iteration"] == 3 + 5 + 2  # its entry: 1 Jacobian
+    assert _restart.far_above_the_floor(record) is None
 
 
 def test_only_time_fits_that_calibrate_built_are_restarted():

@@ -18,6 +18,7 @@ from pathlib import Path
 
 import pytest
 
+from fpvjax.calibrate._restart import RESTART_RATIO
 from fpvjax.calibrate import DEFAULT_TENSION_RESOLUTION, calibrate, synthesize
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -56,11 +57,17 @@ def test_fit_from_the_defaults_reaches_the_fit_from_the_truth(name):
     for k in spec["fit"]:
         gap = abs(from_defaults.parameters[k] - from_truth.parameters[k]) / from_truth.std_errors[k]
         assert gap <= 1.0, (name, k, gap)
-    assert not from_truth.restart  # started in the right basin: ends near the noise floor, no restart
+    # started in the right basin: ends near the noise floor, no restart, no warning
+    assert from_truth.restart["tried"] == [] and from_truth.loss_final < RESTART_RATIO * from_truth.restart["noise_floor_loss"]
+    assert not any("noise floor" in w for w in from_truth.warnings + from_defaults.warnings)
+    r = from_defaults.restart
     if name == "irregular-20s":  # the time loss's second basin: reached only through the statistics-first restart
-        assert from_defaults.restart["kept"] == "restart", from_defaults.restart
-        assert from_defaults.restart["first_loss"] > 10 * from_defaults.restart["noise_floor_loss"]
+        assert r["kept"] == "restart" and r["tried"] == ["statistics"], r
+        assert r["first_loss"] > RESTART_RATIO * r["noise_floor_loss"]
         assert "restart: the time fit stopped at" in from_defaults.table()
+    if name == "snatch-20s":  # a well a few percent wide in the straight ropes: reached only through the scans
+        assert r["kept"] == "scan" and r["tried"] == ["statistics", "scans"], r
+        assert any(m["parameter"] == "ropes.straight.stiffness" for m in r["scans"]["moves"]), r["scans"]
 
 
 @pytest.mark.slow

@@ -12,7 +12,7 @@ import numpy as np
 from ._optimise import METHODS, optimise
 from ._noise import uncertainty_report
 from ._problem import CalibrationProblem
-from ._restart import restart_allowed, statistics_restart
+from ._restart import far_above_the_floor, restart_allowed, statistics_restart
 from ._result import CalibrationResult
 from ._rounding import model_rounding, quantised_channels
 from ..fit import CalibrationError, covariance
@@ -94,12 +94,19 @@ def calibrate(runs, fit, *, method: str = "lm", progress: bool = False, measure_
         # before the rounding stage: a fit in the wrong basin would only spend that stage's iterations there too
         outcome, restart = statistics_restart(runs, fit, kwargs, problem, outcome, method, options, progress,
                                               lambda x0: _fit_sequence(problem, method, x0, options, progress, rounding))
-        pending = pending and restart.get("kept") != "restart"
+        pending = pending and restart.get("kept", "first") == "first"
     if pending:
         outcome = _second_stage(problem, method, outcome, options, progress, rounding)
     if measure_cost:
         problem.measure_costs(outcome.x)
-    return dataclasses.replace(_result(problem, outcome, method, time.perf_counter() - t0), restart=restart)
+    result = _result(problem, outcome, method, time.perf_counter() - t0)
+    if restart:
+        restart["final_loss"] = float(outcome.loss)
+        warning = far_above_the_floor(restart)
+        if warning:
+            LOG.warning(warning)
+            result.warnings.append(warning)
+    return dataclasses.replace(result, restart=restart)
 
 
 def _fit_sequence(problem, method, x0, options, progress, rounding):

@@ -61,16 +61,86 @@ def difference_noise(y, order: int = 3) -> float:
     return math.sqrt(float(np.mean(d**2)) / norm)
 
 
+#: Periods tried by :func:`periodic_noise`, in wave periods: a snatching rope's response is often period-doubled.
+SUBHARMONICS = (1, 2, 3, 4)
+
+
+def periodic_noise(t, y, period: float, subharmonics=SUBHARMONICS):
+    """Noise standard deviation of a record of a steady response to a regular wave of ``period`` [s].
+
+    For each k in ``subharmonics``: the least-squares fit of a Fourier series of period k T with every harmonic below
+    the record's Nyquist frequency, plus slow cosines over the record (a start-up transient, below half the wave
+    frequency); the residual's variance over its n - p degrees of freedom estimates the noise's without bias when the
+    response is k T-periodic.  The smallest over k is returned (the record's k), or nan where no k leaves at least
+    max(32, n / 4) degrees of freedom.  Like :func:`difference_noise` an upper bound (noise plus what is neither
+    periodic nor slow), and the tighter one where the response has sharp features: a rope's snatches and ringing
+    pass through third differences as if they were noise, but repeat from period to period.
+
+    ``y`` is one record (n,) or several on the same times (n, m), fitted together (one factorisation per k):
+    a float, or one value per column.
+    """
+    t, y = np.asarray(t, dtype=float), np.asarray(y, dtype=float)
+    ys = y.reshape(y.shape[0], -1)
+    n = ys.shape[0]
+    best = np.full(ys.shape[1], np.nan)
+    if n >= 64 and period > 0:
+        rate = 1.0 / float(np.median(np.diff(t)))
+        span = float(t[-1] - t[0])
+        slow = [np.cos(math.pi * j * (t - t[0]) / span) for j in range(1, int(span / period) + 1)] if span > 0 else []
+        for k in subharmonics:
+            harmonics = int(math.floor(0.5 * rate * k * period - 1e-9))
+            if n - (1 + len(slow) + 2 * harmonics) < max(32, n // 4):
+                continue
+            w = 2.0 * math.pi / (k * period)
+            phase = np.outer(t, w * np.arange(1, harmonics + 1))
+            basis = np.concatenate([np.ones((n, 1)), np.stack(slow, axis=1) if slow else np.zeros((n, 0)),
+                                    np.cos(phase), np.sin(phase)], axis=1)
+            # the residual off the span of an orthonormal basis q of the columns: n - p degrees of freedom whatever the
+            # basis's rank (aliased harmonics), so the estimate stays unbiased
+            q = np.linalg.qr(basis)[0]
+            r = ys - q @ (q.T @ ys)
+            sigma = np.sqrt(np.sum(r * r, axis=0) / (n - basis.shape[1]))
+            best = np.fmin(best, sigma)
+    return float(best[0]) if y.ndim == 1 else best
+
+
+def channel_noises(prep) -> dict:
+    """{channel: noise standard deviation} of a prepared run: :func:`difference_noise`, or :func:`periodic_noise`
+    where the run is a regular wave's and that is smaller (both are upper bounds).  Channels on the same sample
+    times are folded together."""
+    sigma = {c: difference_noise(prep.y[c][prep.mask[c]]) for c in prep.channels}
+    case = getattr(prep, "case", None)
+    if case is None or getattr(case, "kind", None) != "regular" or not hasattr(prep, "t"):
+        return sigma
+    groups: dict = {}
+    for c in prep.channels:
+        times = prep.t[c][prep.mask[c]]
+        groups.setdefault((times.size, hash(times.tobytes())), (times, []))[1].append(c)
+    for times, names in groups.values():
+        periodic = periodic_noise(times, np.stack([prep.y[c][prep.mask[c]] for c in names], axis=1), case.wave_period)
+        for c, p in zip(names, periodic):
+            if math.isfinite(p) and not p >= sigma[c]:
+                sigma[c] = float(p)
+    return sigma
+
+
+def channel_noise(prep, channel: str) -> float:
+    """One channel's entry of :func:`channel_noises`."""
+    from types import SimpleNamespace
+
+    view = {k: getattr(prep, k) for k in ("y", "mask", "t", "case") if hasattr(prep, k)}
+    return channel_noises(SimpleNamespace(**view, channels=(channel,)))[channel]
+
+
 def noise_floor_loss(problem) -> float:
     """The time loss a perfect model would leave on ``problem``'s records: sum over runs and channels of
-    (weight / total weight) (sigma / scale)^2, with each channel's noise sigma from :func:`difference_noise`
+    (weight / total weight) (sigma / scale)^2, with each channel's noise sigma from :func:`channel_noises`
     (an upper bound, so the floor is one too).  The time loss normalises each channel by its samples, weight and
     scale the same way (:meth:`~._problem.CalibrationProblem._build_group`).  Channels too short for the
     estimate count nothing."""
     total, weight = 0.0, problem._total_weight
     for prep in problem.preps:
-        for c in prep.channels:
-            sigma = difference_noise(prep.y[c][prep.mask[c]])
+        for c, sigma in channel_noises(prep).items():
             if math.isfinite(sigma) and prep.scale[c] > 0:
                 total += prep.weight[c] / weight * (sigma / prep.scale[c]) ** 2
     return total

@@ -36,9 +36,10 @@ class CalibrationResult:
             applied (:mod:`fpvjax.fit._lm`).
         uncertainty: how the standard errors were formed and what limits them (:func:`fpvjax.fit.covariance`:
             lag windows, effective sample sizes, quantised channels); bootstrap: a parametric bootstrap's
-            standard errors when one was run (:func:`fpvjax.calibrate.bootstrap`); restart: when the fit's time loss
-            stayed far above the records' noise floor, the fit restarted from a fit of the channels' means and
-            standard deviations (:mod:`fpvjax.calibrate._restart`): the losses, the floor and which fit was kept.
+            standard errors when one was run (:func:`fpvjax.calibrate.bootstrap`); restart: the records' noise floor and the
+            first fit's loss; when that stayed far above the floor, the fit restarted from a fit of the channels' means
+            and standard deviations, then from scans of each parameter (:mod:`fpvjax.calibrate._restart`): the losses,
+            what was tried and which fit was kept.
         n_forward, n_jacobian, n_gradient: problem-level evaluations of each kind (each simulates every run).
         jacobian_cost, gradient_cost: measured cost of one Jacobian / reverse gradient in forward evaluations.
         n_simulations: forward-simulation equivalents of the whole fit (per run, at the measured costs).
@@ -151,11 +152,15 @@ class CalibrationResult:
         lines.append(f"stopped: {self.stop_reason}" + (f"; final Gauss-Newton step {self.step_se:.3g} standard errors"
                                                        if math.isfinite(self.step_se) and self.criterion != "standard-errors" else "")
                      + (f"; {self.stalls} stall(s) remedied" if self.stalls else ""))
-        if self.restart:
-            r = self.restart
+        r = self.restart
+        if r.get("tried"):
             lines.append(f"restart: the time fit stopped at {r['first_loss']:.6g}, {r['first_loss'] / r['noise_floor_loss']:.1f} "
                          f"times the records' noise floor ({r['noise_floor_loss']:.3g}); refitted from a fit of the channels' "
-                         f"means and standard deviations to {r['restarted_loss']:.6g}: "
-                         + ("kept" if r["kept"] == "restart" else "discarded, the first fit kept"))
+                         f"means and standard deviations to {r['restarted_loss']:.6g}"
+                         + (f", then from scans of each parameter ({r['scans']['forwards']} forwards)"
+                            + (f" to {r['scans']['fit_loss']:.6g}" if "fit_loss" in r["scans"] else ": none lowered the loss")
+                            if "scans" in r else "")
+                         + f"; kept the {'first' if r['kept'] == 'first' else 'restarted' if r['kept'] == 'restart' else 'scanned'}"
+                         " fit")
         lines += [f"warning: {w}" for w in self.warnings]
         return "\n".join(lines)
