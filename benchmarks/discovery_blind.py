@@ -52,6 +52,12 @@ ARTIFACTS = {"sensor_gain": {"sensor.line1_tension.gain": {"gain": 0.05}},
              "sensor_lag": {"sensor.body1_surge.lag": {"lag": 0.02}}}
 
 
+def _run_order(key: str):
+    """Runs keyed ``scenario#seed`` in scenario order, then by seed as a number."""
+    scenario, _, seed = key.partition("#")
+    return scenario, int(seed) if seed.isdigit() else 0
+
+
 def _runs(hidden, cases, seed, db, *, extra=None, candidates=CANDIDATES):
     from fpvjax.calibrate import synthesize
     from fpvjax.discover import synthetic_run, truth_model
@@ -148,7 +154,7 @@ def table(data: dict) -> str:
     """The Markdown table of every recorded run (docs/discovery-honesty.md)."""
     lines = ["| scenario | kind | seed | accepted | in range | base -> final held-out (floor) | verdict | discovery time [s] (load) |",
              "| --- | --- | --- | --- | --- | --- | --- | --- |"]
-    for key in sorted(data["runs"]):
+    for key in sorted(data["runs"], key=_run_order):
         e = data["runs"][key]
         if e["kind"] == "out-of-library":
             gap = e["learned_gap_closed"]
@@ -168,7 +174,7 @@ def table(data: dict) -> str:
                      f"{'yes' if e['accepted_in_range'] else 'NO'} | {e['base_heldout']:.3g} -> {e['final_heldout']:.3g} "
                      f"({e['noise_floor']:.3g}) | {verdict} | {e['seconds_discovery']:.0f} ({e.get('load_average', '?')}) |")
     notes = [f"- {data['runs'][k]['scenario']} (seed {data['runs'][k]['seed']}): {data['runs'][k]['learned_summary']}"
-             for k in sorted(data["runs"]) if data["runs"][k]["kind"] == "out-of-library"]
+             for k in sorted(data["runs"], key=_run_order) if data["runs"][k]["kind"] == "out-of-library"]
     return "\n".join(lines + ([""] + notes if notes else []))
 
 
