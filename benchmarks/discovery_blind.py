@@ -255,6 +255,8 @@ def main(argv=None) -> int:
             entry = run_scenario(name, seed, db, array, args.learned_steps)
             entry["load_average"] = loadavg()
             entry["commit"] = _commit()
+            # re-read before writing: another run of this script may have added its rows since this one started
+            data = json.loads(RESULTS.read_text()) if RESULTS.exists() else {"runs": {}}
             data["runs"][f"{name}#{seed}"] = entry
             data["machine"] = machine_info({"jax": jax.__version__})
             data["settings"] = {"duration_s": DURATION, "noise_frac": NOISE, "candidates": CANDIDATES, "sensors": SENSORS,
