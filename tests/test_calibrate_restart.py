@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from fpvjax.calibrate import _restart
-from fpvjax.calibrate._noise import channel_noise, difference_noise, noise_floor_loss, periodic_noise
+from fpvjax.calibrate._noise import channel_noises, difference_noise, noise_floor_loss, periodic_noise
 from fpvjax.fit import FitParameter
 from fpvjax.fit._lm import Outcome
 
@@ -67,11 +67,11 @@ def test_periodic_noise_sees_through_snatches_that_third_differences_count_as_no
 
 def test_channel_noise_takes_the_tighter_bound_on_regular_runs_only():
     t, _, y = _snatching(1)
-    prep = SimpleNamespace(t={"rope": t}, y={"rope": y}, mask={"rope": np.ones(t.size, bool)},
+    prep = SimpleNamespace(channels=("rope",), t={"rope": t}, y={"rope": y}, mask={"rope": np.ones(t.size, bool)},
                            case=SimpleNamespace(kind="regular", wave_period=1.55))
-    assert channel_noise(prep, "rope") == pytest.approx(periodic_noise(t, y, 1.55))
+    assert channel_noises(prep)["rope"] == pytest.approx(periodic_noise(t, y, 1.55))
     prep.case = SimpleNamespace(kind="irregular", wave_period=1.55)  # no period to fold on
-    assert channel_noise(prep, "rope") == pytest.approx(difference_noise(y))
+    assert channel_noises(prep)["rope"] == pytest.approx(difference_noise(y))
 
 
 def _outcome(x, loss, iterations=3, forward=2, jacobian=4):
@@ -88,6 +88,9 @@ class _Problem(SimpleNamespace):
 
     def loss(self, x, count=True):
         return self.loss_at(np.asarray(x))
+
+    def values(self, x):
+        return {p.name: float(p.to_physical(np.asarray(x)[k])) for k, p in enumerate(self.parameters)}
 
     def profiled_forward(self, x, count=True):
         self.forwards = getattr(self, "forwards", 0) + 1

@@ -124,14 +124,6 @@ def channel_noises(prep) -> dict:
     return sigma
 
 
-def channel_noise(prep, channel: str) -> float:
-    """One channel's entry of :func:`channel_noises`."""
-    from types import SimpleNamespace
-
-    view = {k: getattr(prep, k) for k in ("y", "mask", "t", "case") if hasattr(prep, k)}
-    return channel_noises(SimpleNamespace(**view, channels=(channel,)))[channel]
-
-
 def noise_floor_loss(problem) -> float:
     """The time loss a perfect model would leave on ``problem``'s records: sum over runs and channels of
     (weight / total weight) (sigma / scale)^2, with each channel's noise sigma from :func:`channel_noises`

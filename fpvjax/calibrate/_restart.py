@@ -52,7 +52,7 @@ LOG = logging.getLogger("fpvjax.calibrate")
 #: A final time loss above this multiple of the noise floor starts the statistics-first fit.
 RESTART_RATIO = 2.0
 
-#: Multiples of a parameter's value at which a scan evaluates the loss: 4 % steps from 0.7 to 1.4 (the narrowest
+#: Multiples of a parameter's value at which a scan evaluates the loss: 4 % steps from 0.70 to 1.38 (the narrowest
 #: well measured, the straight ropes' on a snatching WR10 run, is about +-6 % wide at its rim).
 SCAN_FACTORS = tuple(round(f, 2) for f in np.arange(0.70, 1.41, 0.04) if abs(f - 1.0) > 1e-9)
 
@@ -141,7 +141,7 @@ def _scan_restart(problem, record, fits, kept, kept_loss, first_loss, saved, ref
     x = np.array(fits["first"].x, dtype=float)
     current, forwards, moved = first_loss, 0, []
     for k, par in enumerate(problem.parameters):
-        value = float(par.to_physical(x[k]))
+        value = problem.values(x)[par.name]
         trial = []
         for f in SCAN_FACTORS:
             v = value * f

@@ -13,6 +13,10 @@ def _num(x):
     return x if math.isfinite(x) else None
 
 
+#: The ``restart`` record's ``kept`` in the table's words.
+_KEPT = {"first": "first", "restart": "restarted", "scan": "scanned"}
+
+
 @dataclass
 class CalibrationResult:
     """A finished calibration (SI units).
@@ -160,7 +164,6 @@ class CalibrationResult:
                          + (f", then from scans of each parameter ({r['scans']['forwards']} forwards)"
                             + (f" to {r['scans']['fit_loss']:.6g}" if "fit_loss" in r["scans"] else ": none lowered the loss")
                             if "scans" in r else "")
-                         + f"; kept the {'first' if r['kept'] == 'first' else 'restarted' if r['kept'] == 'restart' else 'scanned'}"
-                         " fit")
+                         + f"; kept the {_KEPT[r['kept']]} fit")
         lines += [f"warning: {w}" for w in self.warnings]
         return "\n".join(lines)
