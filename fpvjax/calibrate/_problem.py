@@ -11,8 +11,11 @@ gradient counted at its measured cost in forward simulations.
 
 from __future__ import annotations
 
+import atexit
 import math
+import os
 import statistics
+import threading
 import time
 from dataclasses import dataclass, field
 
@@ -57,6 +60,22 @@ class Counters:
         if not a or not f:
             return None
         return statistics.median(a) / statistics.median(f)
+
+
+_COMPILING: list = []  # background compilations, finished before the interpreter exits
+
+
+@atexit.register
+def _finish_compilations():
+    for thread in _COMPILING:
+        thread.join()
+
+
+def _usable_cores() -> int:
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        return os.cpu_count() or 1
 
 
 def _loss_weights(loss) -> tuple:
@@ -166,6 +185,8 @@ class CalibrationProblem:
         self.block_id = np.concatenate([b for b, _ in self.blocks])
         self.block_lagged = np.concatenate([lag for _, lag in self.blocks])
         self.counters = Counters()
+        self._forward_compiling: threading.Thread | None = None
+        self._forward_compiled = False
         self.rounding: list[dict] = []  # the rounded channels _rounding.model_rounding() found (none until then)
         self.x0 = np.array([p.start() for p in self.parameters] + ([0.0] * len(self.preps) if self.fit_time_offset else []))
         LOG.info("calibration problem: %d runs in %d group(s), %d residuals, fitting %s%s", len(self.preps), len(self.groups),
@@ -349,7 +370,46 @@ class CalibrationProblem:
                 x[p + np.asarray(runs)] = np.asarray(o[index]) / TIME_OFFSET_SCALE
         return x
 
+    def compile_forward_in_background(self, x) -> bool:
+        """Compile the forward program (both kinds, :meth:`forward` and :meth:`profiled_forward`) on another core.
+
+        A fit's first evaluation is a Jacobian, its first forward comes later (a chord or extension
+        trial), and the two programs compile one after the other in XLA, which uses one core per
+        compilation: a third to a half of a cold fit's wall time on a 30 s record.  Started before
+        the first Jacobian, the forward's compilation overlaps it (ahead-of-time: the program is
+        lowered and compiled, not run, and the compiled program is the one later calls use).  Does
+        nothing on a single core, or where the forward has been compiled or is being compiled.
+        Returns whether a compilation was started.
+        """
+        if self._forward_compiled or self._forward_compiling is not None or _usable_cores() < 2:
+            return False
+        u, taus = self.split(x)
+        u = jnp.asarray(u)
+        calls = [(group_forward, (u, jnp.asarray(taus[list(runs)]), group, self._profile()))
+                 for group, runs in zip(self.groups, self.group_runs)]
+
+        def compile_all():
+            for fn, args in calls:
+                try:
+                    fn.lower(*args).compile()
+                except Exception as err:  # noqa: BLE001 - the call that needs it compiles it again and reports the error
+                    LOG.debug("background compilation of the forward failed (%s: %s); it compiles when first used",
+                              type(err).__name__, err)
+                    return
+
+        self._forward_compiling = threading.Thread(target=compile_all, name="fpvjax-compile-forward", daemon=True)
+        self._forward_compiling.start()
+        _COMPILING.append(self._forward_compiling)
+        return True
+
+    def _wait_for_forward_compile(self):
+        if self._forward_compiling is not None:
+            self._forward_compiling.join()  # one compilation of the program, not two racing ones
+            self._forward_compiling = None
+        self._forward_compiled = True
+
     def _forward(self, x, count, profile):
+        self._wait_for_forward_compile()
         t0 = time.perf_counter()
         outs = self._each(group_forward, x, profile)
         if count:

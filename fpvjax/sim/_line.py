@@ -26,7 +26,7 @@ from jax.flatten_util import ravel_pytree
 
 from ..model._line import LumpedLine, line_dynamics, static_shape
 from ..model._mooring_lm import LineState
-from ._simulate import SimulationError
+from ._simulate import SimulationError, checks_as_nan
 
 _SOLVERS = {"tsit5": diffrax.Tsit5, "dopri5": diffrax.Dopri5, "dopri8": diffrax.Dopri8, "bosh3": diffrax.Bosh3,
             "kvaerno5": diffrax.Kvaerno5}
@@ -106,10 +106,11 @@ def line_solve(line: LumpedLine, motion, far_end, ts, duration, *, dt=None, solv
     nodes, length = static_shape(line, p0, far_end)
     flat0, unravel = ravel_pytree(LineState(nodes, jnp.zeros_like(nodes), length, jnp.zeros_like(length)))
     controller = diffrax.ConstantStepSize() if dt is not None else diffrax.PIDController(rtol=rtol, atol=atol)
-    sol = diffrax.diffeqsolve(
-        diffrax.ODETerm(_derivative), _SOLVERS[solver](), t0=0.0, t1=duration, dt0=dt, y0=flat0,
-        args=(line, motion, far_end, unravel), saveat=diffrax.SaveAt(ts=ts, fn=_channels),
-        stepsize_controller=controller, max_steps=max_steps, adjoint=adjoints[adjoint](), throw=False)
+    with checks_as_nan():  # cacheable: see checks_as_nan
+        sol = diffrax.diffeqsolve(
+            diffrax.ODETerm(_derivative), _SOLVERS[solver](), t0=0.0, t1=duration, dt0=dt, y0=flat0,
+            args=(line, motion, far_end, unravel), saveat=diffrax.SaveAt(ts=ts, fn=_channels),
+            stepsize_controller=controller, max_steps=max_steps, adjoint=adjoints[adjoint](), throw=False)
     return sol.ys, sol.result, sol.stats["num_steps"]
 
 

@@ -19,7 +19,10 @@ the reverse gradient of the same three) and reverse mode beyond (measured in
 
 from __future__ import annotations
 
+import contextlib
 import functools
+import sys
+import threading
 from dataclasses import dataclass
 
 import diffrax
@@ -183,8 +186,49 @@ def _saved_layout(y0: State):
     return keep, unravel_saved
 
 
+_NAN_CHECKS = threading.Lock()
+_NAN_DEPTH = [0]
+
+
+@contextlib.contextmanager
+def checks_as_nan():
+    """Trace the run-time checks of equinox (``eqx.error_if``) inside fpvjax's solves as NaN, not as host callbacks.
+
+    diffrax checks its ``SaveAt`` times at run time (``saveat.ts must be increasing``); with
+    equinox's default ``EQX_ON_ERROR=raise`` each check is a host callback, and JAX does not keep
+    a program with host callbacks in its persistent compilation cache, so the command line's
+    cache (:mod:`fpvjax._compile_cache`) missed every simulation, sensitivity and fit program: the
+    largest ones.  fpvjax builds those times itself (increasing, inside the solve), solves with
+    ``throw=False`` and checks every result code and every output for NaN
+    (:func:`check_result`), so a check that fails still ends in a :class:`SimulationError` with
+    advice.  The setting holds while fpvjax traces its own solves only (the user's code keeps
+    equinox's); the value is read by equinox when a check is traced, and equinox keeps one trace of a check
+    per shape, so a check of the same shape first traced outside (a user's own diffrax solve on the same
+    save times) stays a callback there.
+    """
+    errors = sys.modules.get("equinox._errors")
+    if errors is None or not hasattr(errors, "EQX_ON_ERROR") or errors.EQX_ON_ERROR != "raise":
+        yield  # another equinox layout, or a user's own choice (nan, off, breakpoint): left as it is
+        return
+    with _NAN_CHECKS:
+        _NAN_DEPTH[0] += 1
+        errors.EQX_ON_ERROR = "nan"
+    try:
+        yield
+    finally:
+        with _NAN_CHECKS:
+            _NAN_DEPTH[0] -= 1
+            if _NAN_DEPTH[0] == 0:
+                errors.EQX_ON_ERROR = "raise"
+
+
 def _diffeqsolve(field, flat0, args, keep, t_save, t1, settings: SolverSettings, max_steps: int, norm=None):
     saveat = diffrax.SaveAt(subs=[diffrax.SubSaveAt(ts=ts, fn=keep) for ts in t_save])
+    with checks_as_nan():
+        return _diffeqsolve_checked(field, flat0, args, saveat, t1, settings, max_steps, norm)
+
+
+def _diffeqsolve_checked(field, flat0, args, saveat, t1, settings: SolverSettings, max_steps: int, norm):
     return diffrax.diffeqsolve(
         diffrax.ODETerm(field),
         settings.make_solver(),
