@@ -40,6 +40,12 @@ The problems
    parameter gaps in standard errors.  ``--label before --root DIR`` runs the same with the
    fpvjax of another checkout (the code before the change), ``--cases`` picks some.
 
+4. **The issue's command line** (``--cli``, merged under ``cli``): ``fpvjax synth`` of the 30 s WR3
+   run, then ``fpvjax calibrate`` of it (the three parameters from the defaults) twice in fresh
+   processes on one new compilation-cache directory: the first run compiles everything (a
+   newcomer's), the second reads the compiled programs back (every later calibration of runs of
+   that shape).
+
 Prints a table and writes ``benchmarks/results/calibration.json`` (``--quick``:
 ``/tmp/calibration_quick.json``).  Load averages are recorded (the CPU may be shared).
 """
@@ -278,6 +284,46 @@ def main_long(args, log) -> int:
     return 0
 
 
+def main_cli(args, log) -> int:
+    """Problem 4 (module doc): the issue's commands, cold and warm compilation cache."""
+    import os
+    import subprocess
+    import tempfile
+
+    out_path = args.out or ROOT / "benchmarks" / "results" / "calibration.json"
+    spec = LONG["wr3-30s"]
+    with tempfile.TemporaryDirectory(prefix="fpvjax-bench-cli-") as tmp:
+        env = {k: v for k, v in os.environ.items() if not k.startswith(("JAX_COMPILATION_CACHE", "FPVJAX_COMPILATION"))}
+        env.update(FPVJAX_CACHE=str(Path(tmp) / "cache"), PYTHONPATH=str(_CODE))
+        run = Path(tmp) / "wr3_30s.nc"
+        cli = [sys.executable, "-c", "import sys; from fpvjax.cli import main; sys.exit(main(sys.argv[1:]))"]
+        synth = cli + ["synth", "--case", spec["case"], "--duration", str(spec["duration"]),
+                 "--seed", str(spec["seed"]), "--out", str(run)]
+        for name, value in spec["truth"].items():
+            synth += ["--param", f"{name}={value}"]
+        subprocess.run(synth, env=env, check=True, capture_output=True)
+        command = cli + ["calibrate", "--measured", str(run), "--json"]
+        for name in spec["fit"]:
+            command += ["--fit", name]
+        entry = {"command": "fpvjax calibrate --measured RUN " + " ".join(f"--fit {n}" for n in spec["fit"]),
+                 "synth": " ".join(["fpvjax"] + synth[len(cli):-2])}
+        for label in ("cold_cache", "warm_cache"):
+            load, t0 = loadavg(), time.perf_counter()
+            done = subprocess.run(command, env=env, check=True, capture_output=True, text=True)
+            wall = time.perf_counter() - t0
+            out = json.loads(done.stdout)
+            entry[label] = {"wall_s": wall, "loadavg_before": load, "fit_wall_s": out["wall_s"],
+                            "iterations": out["iterations"], "loss_final": out["loss"]["final"],
+                            "jacobian_s": out["timings_s"]["jacobian"], "forward_s": out["timings_s"]["forward"]}
+            log(f"  {label}: {wall:.1f} s (the fit {out['wall_s']:.1f} s), {out['iterations']} iterations, "
+                f"Jacobians {[round(v, 1) for v in out['timings_s']['jacobian']]} s, load {load}")
+    res = json.loads(out_path.read_text()) if out_path.exists() else {}
+    res["cli"] = {"code": code_info(), "machine": machine(), **entry}
+    out_path.write_text(json.dumps(res, indent=1, default=float) + "\n")
+    log(f"wrote {out_path}")
+    return 0
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--quick", action="store_true", help="smoke run: two parameters, three joint cases, JSON to /tmp")
@@ -290,7 +336,10 @@ def main(argv=None) -> int:
     ap.add_argument("--cases", help=f"with --long: comma-separated cases of {sorted(LONG)} (default all)")
     ap.add_argument("--label", default="after", help="with --long: the entry to write (after, before)")
     ap.add_argument("--root", type=Path, default=None, help="with --long: import fpvjax from this checkout")
+    ap.add_argument("--cli", action="store_true", help="problem 4 only (the issue's commands, cold and warm cache)")
     args = ap.parse_args(argv)
+    if args.cli:
+        return main_cli(args, lambda msg: print(msg, flush=True))
     if args.long:
         return main_long(args, lambda msg: print(msg, flush=True))
     args.joint_duration = args.joint_duration or (6.0 if args.quick else 15.0)
