@@ -106,6 +106,7 @@ def noisy_fit(noisy_run):
     return calibrate(noisy_run, FOUR, initial=START, measure_cost=False)
 
 
+@pytest.mark.slow  # a long proof (suite time); rerun with -m slow when the code it proves changes
 def test_degraded_run_recovers_within_10_percent_and_3_standard_errors(noisy_fit):
     result = noisy_fit
     for name, value in TRUTH.items():
@@ -126,6 +127,7 @@ def test_degraded_run_recovers_within_10_percent_and_3_standard_errors(noisy_fit
     assert all(0.0 < q["noise_steps"] < 1.0 for q in modelled)
 
 
+@pytest.mark.slow  # a long proof (suite time); rerun with -m slow when the code it proves changes
 def test_fit_from_the_start_reaches_the_fit_from_the_truth(noisy_run, noisy_fit):
     """Issue 23: the fit from 2.5x off stops at the optimum, not at a stall - the loss no higher than the fit started
     at the truth and every parameter within 0.2 standard errors of it (the stopping rule: the Gauss-Newton step
@@ -146,6 +148,7 @@ def test_fit_from_the_start_reaches_the_fit_from_the_truth(noisy_run, noisy_fit)
     assert d["criterion"] == "standard-errors" and d["step_standard_errors"] <= 0.1
 
 
+@pytest.mark.slow  # a long proof (suite time); rerun with -m slow when the code it proves changes
 def test_block_bootstrap_agrees_with_the_sandwich_standard_errors(noisy_fit):
     """The residual bootstrap (random signs on blocks of each record's lag window, linear refits from the optimum: one
     Jacobian in all) against the Newey-West sandwich: 60 replicates estimate a standard error to about +-9 %."""

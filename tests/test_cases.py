@@ -158,6 +158,7 @@ def test_simulate_bad_input_exits_2_and_writes_nothing(capsys, tmp_path, monkeyp
     assert list(tmp_path.iterdir()) == []
 
 
+@pytest.mark.slow  # a long proof (suite time); rerun with -m slow when the code it proves changes
 def test_simulate_plots_and_compare(capsys, tmp_path):
     """Two simulations that differ only in damping: `compare` sees no lag on the wave and a non-zero surge error."""
     a, b, plots = tmp_path / "a.nc", tmp_path / "b.nc", tmp_path / "plots"

@@ -50,6 +50,7 @@ def test_compare_refuses_a_bad_window_before_reading_any_file(capsys, window):
     assert code == 2 and f"--window {window!r}: write T0:T1 in seconds with finite T0 < T1" in err
 
 
+@pytest.mark.slow  # a long proof (suite time); rerun with -m slow when the code it proves changes
 def test_compare_window_check_survives_python_O():
     """``python -O`` strips assert statements: the --window check must not be one."""
     import subprocess

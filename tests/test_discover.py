@@ -206,6 +206,7 @@ def test_particle_velocity_is_airy_at_the_float_centre(array, db):
         assert np.max(np.abs(got[:, 1])) < 1e-15  # head seas: no sway velocity
 
 
+@pytest.mark.slow  # a long proof (suite time); rerun with -m slow when the code it proves changes
 def test_synth_cli_hides_a_library_effect(tmp_path, capsys):
     """``fpvjax synth --effect`` puts the effect into the truth and records it.  (The candidates are named in the
     discovery tests' order at the discovery tests' length, so this truth shares their compiled solve.)"""
@@ -233,6 +234,7 @@ def test_synth_cli_hides_a_library_effect(tmp_path, capsys):
     assert "unknown effect 'friction'" in capsys.readouterr().err
 
 
+@pytest.mark.slow  # a long proof (suite time); rerun with -m slow when the code it proves changes
 def test_the_default_grid_interpolates_ringing_rope_tensions_far_below_the_noise(db):
     """Discovery compares the model with the record through Catmull-Rom interpolation from a uniform simulation
     grid.  On the shortest regular wave with the reference study's truth (drag and friction, no fudge damping) the

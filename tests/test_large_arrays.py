@@ -225,6 +225,7 @@ def line(tmp_path_factory):
         return arr, nbh, load_database(cluster_array(arr), dataclasses.replace(settings, interaction="full"), progress=False)
 
 
+@pytest.mark.slow  # a long proof (suite time); rerun with -m slow when the code it proves changes
 def test_per_float_radiation_on_neighbourhood_is_passive_and_fits_the_database(line):
     from fpvjax.hydro import radiation_pieces
     from fpvjax.model import piece_fits
@@ -305,6 +306,7 @@ def _exponent(sizes, values):
     return float(np.polyfit(np.log(sizes), np.log(values), 1)[0])
 
 
+@pytest.mark.slow  # a long proof (suite time); rerun with -m slow when the code it proves changes
 def test_right_hand_side_cost_grows_linearly_with_floats(none_2x2, line):
     # deterministic counts: the radiation model's multiply-adds, and XLA's flop count of the whole
     # right-hand side (radiation, per-float mass and stiffness blocks, damping, wave load)

@@ -167,6 +167,7 @@ def test_quasi_static_catenary_matches_lumped_at_rest(reference):
     assert np.allclose(np.asarray(t_qs), np.asarray(t_lumped), rtol=1e-4)
 
 
+@pytest.mark.slow  # a long proof (suite time); rerun with -m slow when the code it proves changes
 def test_gradient_of_line_tension_matches_finite_differences(reference):
     """d(mean squared fairlead tension)/d(EA, spring rate) through the solve (forward mode) vs central differences."""
     _, _, _, line, fair, pulley = reference

@@ -42,6 +42,7 @@ def test_static_tension_is_the_preload_plus_the_spring_response(moored, q_static
     assert np.ptp(tension) < 1e-9  # the four lines are symmetric
 
 
+@pytest.mark.slow  # a long proof (suite time); rerun with -m slow when the code it proves changes
 def test_floats_1_and_3_sit_symmetrically(moored, q_static):
     q1, q3 = q_static[0], q_static[2]
     # mirror about y = 0: surge, heave, pitch equal; sway, roll, yaw opposite

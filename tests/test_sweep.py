@@ -206,6 +206,7 @@ def test_memory_budget_is_respected(wr10, chunked):
               settings=TIGHT)
 
 
+@pytest.mark.slow  # a long proof (suite time); rerun with -m slow when the code it proves changes
 def test_seed_monte_carlo_equals_single_runs():
     model, db = case_model(None, "WIRR1")
     case = load_case("WIRR1")
@@ -229,6 +230,7 @@ def test_seed_monte_carlo_equals_single_runs():
     assert abs(h[0] - h[1]) > 1e-3 * max(h)  # different seeds, different seas
 
 
+@pytest.mark.slow  # a long proof (suite time); rerun with -m slow when the code it proves changes
 def test_sensitivities_match_finite_differences_of_a_sweep(wr10, chunked):
     stats = ["rope15_tension.std", "rope15_tension.rms", "body1_surge.amplitude", "rope16_tension.std"]
     sens = sensitivity("WR10", stats, [DIAG, "damping.quadratic.surge"], duration=DURATION, settings=TIGHT, db=wr10[1])
