@@ -207,19 +207,20 @@ def checks_as_nan():
     save times) stays a callback there.
     """
     errors = sys.modules.get("equinox._errors")
-    if errors is None or not hasattr(errors, "EQX_ON_ERROR") or errors.EQX_ON_ERROR != "raise":
-        yield  # another equinox layout, or a user's own choice (nan, off, breakpoint): left as it is
-        return
-    with _NAN_CHECKS:
-        _NAN_DEPTH[0] += 1
-        errors.EQX_ON_ERROR = "nan"
+    with _NAN_CHECKS:  # nested or concurrent solves (a background compilation) share one switch
+        # another equinox layout, or a user's own choice (nan, off, breakpoint), is left as it is
+        owned = _NAN_DEPTH[0] > 0 or getattr(errors, "EQX_ON_ERROR", None) == "raise"
+        if owned:
+            _NAN_DEPTH[0] += 1
+            errors.EQX_ON_ERROR = "nan"
     try:
         yield
     finally:
-        with _NAN_CHECKS:
-            _NAN_DEPTH[0] -= 1
-            if _NAN_DEPTH[0] == 0:
-                errors.EQX_ON_ERROR = "raise"
+        if owned:
+            with _NAN_CHECKS:
+                _NAN_DEPTH[0] -= 1
+                if _NAN_DEPTH[0] == 0:
+                    errors.EQX_ON_ERROR = "raise"
 
 
 def _diffeqsolve(field, flat0, args, keep, t_save, t1, settings: SolverSettings, max_steps: int, norm=None):
