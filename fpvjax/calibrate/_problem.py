@@ -375,7 +375,7 @@ class CalibrationProblem:
 
         A fit's first evaluation is a Jacobian, its first forward comes later (a chord or extension
         trial), and the two programs compile one after the other in XLA, which uses one core per
-        compilation: a third to a half of a cold fit's wall time on a 30 s record.  Started before
+        compilation: together about a third of a cold fit's wall time on a 30 s record.  Started before
         the first Jacobian, the forward's compilation overlaps it (ahead-of-time: the program is
         lowered and compiled, not run, and the compiled program is the one later calls use).  Does
         nothing on a single core, or where the forward has been compiled or is being compiled.
@@ -399,7 +399,7 @@ class CalibrationProblem:
 
         self._forward_compiling = threading.Thread(target=compile_all, name="fpvjax-compile-forward", daemon=True)
         self._forward_compiling.start()
-        _COMPILING.append(self._forward_compiling)
+        _COMPILING[:] = [t for t in _COMPILING if t.is_alive()] + [self._forward_compiling]
         return True
 
     def _wait_for_forward_compile(self):
