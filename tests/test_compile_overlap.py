@@ -8,7 +8,7 @@ import jax
 import jax.numpy as jnp
 import pytest
 
-import fpvjax.calibrate._problem as problem_module
+import fpvjax.calibrate._evaluations as evaluations
 from fpvjax.calibrate import CalibrationProblem, synthesize
 from fpvjax.calibrate._residuals import group_forward
 
@@ -56,12 +56,12 @@ def test_the_calibration_forward_program_has_no_host_callback(problem):
 
 
 def test_forward_compiles_beside_the_jacobian_and_is_not_compiled_again(problem, monkeypatch, caplog):
-    monkeypatch.setattr(problem_module, "_usable_cores", lambda: 1)
+    monkeypatch.setattr(evaluations, "usable_cores", lambda: 1)
     assert problem.compile_forward_in_background(problem.x0) is False  # one core: nothing to overlap
-    monkeypatch.setattr(problem_module, "_usable_cores", lambda: 2)
+    monkeypatch.setattr(evaluations, "usable_cores", lambda: 2)
     assert problem.compile_forward_in_background(problem.x0) is True
     assert problem.compile_forward_in_background(problem.x0) is False  # already under way
-    thread = problem._forward_compiling
+    thread = problem._forward_program._thread
     thread.join()  # its own compilation is not counted below
     jax.config.update("jax_log_compiles", True)
     try:
@@ -70,7 +70,7 @@ def test_forward_compiles_beside_the_jacobian_and_is_not_compiled_again(problem,
             r_plain, _, ok_plain = problem.forward(problem.x0)
     finally:
         jax.config.update("jax_log_compiles", False)
-    assert not thread.is_alive() and problem._forward_compiling is None
+    assert not thread.is_alive() and problem._forward_program._thread is None
     compiled = [m for m in caplog.messages if "group_forward" in m and "ompil" in m]
     assert compiled == [], compiled  # both kinds of forward ran the program compiled in the background
     assert ok and ok_plain and r.shape == r_plain.shape and bool(jnp.all(jnp.isfinite(r)))

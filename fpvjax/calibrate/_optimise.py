@@ -152,6 +152,8 @@ def optimise(problem, method: str, x0, **options) -> Outcome:
         profile = bool(options.pop("profile_offsets", True)) and getattr(problem, "can_profile", False)
         if method == "lm":
             options = {"extend": True, "broyden": True, **options}
+            if options["extend"] or options["broyden"]:  # their trials are forwards: compiled beside the first Jacobian
+                problem.compile_forward_in_background(x0)
         return levenberg_marquardt(problem, x0, gauss_newton=method == "gauss-newton", profile=profile, **options)
     if method == "adam":
         return adam(problem, x0, **options)

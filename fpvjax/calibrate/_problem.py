@@ -11,13 +11,8 @@ gradient counted at its measured cost in forward simulations.
 
 from __future__ import annotations
 
-import atexit
 import math
-import os
-import statistics
-import threading
 import time
-from dataclasses import dataclass, field
 
 import equinox as eqx
 import jax
@@ -27,6 +22,7 @@ import numpy as np
 from ..model import DEFAULT_MOORING, ParameterError
 from ..sim import SolverSettings
 from ._data import LOG, as_runs, prepare_run
+from ._evaluations import AheadOfTime, Counters
 from ._residuals import Group, group_forward, group_jacobian, group_value_and_grad, welch_amplitude
 from ..fit import DEFAULT_GRID_RATE, TIME_OFFSET_SCALE, CalibrationError, ParameterMap, RunKernel, make_fit_parameters, stack_runs
 
@@ -41,41 +37,6 @@ CALIBRATION_SETTINGS = SolverSettings(rtol=1e-9, atol=1e-12)
 @eqx.filter_jit
 def _batched_group_jacobian(us, taus, group):
     return jax.vmap(lambda u, t: group_jacobian(u, t, group))(us, taus)
-
-
-@dataclass
-class Counters:
-    """Problem-level evaluations (each covers every run) and their wall times [s]; the first of each kind includes compilation."""
-
-    forward: list = field(default_factory=list)
-    jacobian: list = field(default_factory=list)
-    gradient: list = field(default_factory=list)
-    measurement: int = 0
-
-    def cost(self, kind: str) -> float | None:
-        """Measured cost of one ``kind`` evaluation in forward evaluations (median of the calls after the first)."""
-        if kind == "forward":
-            return 1.0
-        a, f = getattr(self, kind)[1:], self.forward[1:]
-        if not a or not f:
-            return None
-        return statistics.median(a) / statistics.median(f)
-
-
-_COMPILING: list = []  # background compilations, finished before the interpreter exits
-
-
-@atexit.register
-def _finish_compilations():
-    for thread in _COMPILING:
-        thread.join()
-
-
-def _usable_cores() -> int:
-    try:
-        return len(os.sched_getaffinity(0))
-    except AttributeError:  # not on Linux
-        return os.cpu_count() or 1
 
 
 def _loss_weights(loss) -> tuple:
@@ -185,8 +146,7 @@ class CalibrationProblem:
         self.block_id = np.concatenate([b for b, _ in self.blocks])
         self.block_lagged = np.concatenate([lag for _, lag in self.blocks])
         self.counters = Counters()
-        self._forward_compiling: threading.Thread | None = None
-        self._forward_compiled = False
+        self._forward_program = AheadOfTime("forward")
         self.rounding: list[dict] = []  # the rounded channels _rounding.model_rounding() found (none until then)
         self.x0 = np.array([p.start() for p in self.parameters] + ([0.0] * len(self.preps) if self.fit_time_offset else []))
         LOG.info("calibration problem: %d runs in %d group(s), %d residuals, fitting %s%s", len(self.preps), len(self.groups),
@@ -371,45 +331,18 @@ class CalibrationProblem:
         return x
 
     def compile_forward_in_background(self, x) -> bool:
-        """Compile the forward program (both kinds, :meth:`forward` and :meth:`profiled_forward`) on another core.
+        """Compile the forward program (both kinds, :meth:`forward` and :meth:`profiled_forward`) on another core, beside
+        the fit's first Jacobian (:class:`~._evaluations.AheadOfTime`); whether a compilation was started."""
+        def calls():
+            u, taus = self.split(x)
+            u = jnp.asarray(u)
+            return [(group_forward, (u, jnp.asarray(taus[list(runs)]), group, self._profile()))
+                    for group, runs in zip(self.groups, self.group_runs)]
 
-        A fit's first evaluation is a Jacobian, its first forward comes later (a chord or extension
-        trial), and the two programs compile one after the other in XLA, which uses one core per
-        compilation: together about a third of a cold fit's wall time on a 30 s record.  Started before
-        the first Jacobian, the forward's compilation overlaps it (ahead-of-time: the program is
-        lowered and compiled, not run, and the compiled program is the one later calls use).  Does
-        nothing on a single core, or where the forward has been compiled or is being compiled.
-        Returns whether a compilation was started.
-        """
-        if self._forward_compiled or self._forward_compiling is not None or _usable_cores() < 2:
-            return False
-        u, taus = self.split(x)
-        u = jnp.asarray(u)
-        calls = [(group_forward, (u, jnp.asarray(taus[list(runs)]), group, self._profile()))
-                 for group, runs in zip(self.groups, self.group_runs)]
-
-        def compile_all():
-            for fn, args in calls:
-                try:
-                    fn.lower(*args).compile()
-                except Exception as err:  # noqa: BLE001 - the call that needs it compiles it again and reports the error
-                    LOG.debug("background compilation of the forward failed (%s: %s); it compiles when first used",
-                              type(err).__name__, err)
-                    return
-
-        self._forward_compiling = threading.Thread(target=compile_all, name="fpvjax-compile-forward", daemon=True)
-        self._forward_compiling.start()
-        _COMPILING[:] = [t for t in _COMPILING if t.is_alive()] + [self._forward_compiling]
-        return True
-
-    def _wait_for_forward_compile(self):
-        if self._forward_compiling is not None:
-            self._forward_compiling.join()  # one compilation of the program, not two racing ones
-            self._forward_compiling = None
-        self._forward_compiled = True
+        return self._forward_program.start(calls)
 
     def _forward(self, x, count, profile):
-        self._wait_for_forward_compile()
+        self._forward_program.ready()
         t0 = time.perf_counter()
         outs = self._each(group_forward, x, profile)
         if count:

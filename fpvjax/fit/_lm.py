@@ -371,8 +371,6 @@ def levenberg_marquardt(problem, x0, *, max_iterations=30, step_tolerance=0.1, g
                          "Suggested solution: the default 0.1.")
     x = np.asarray(x0, dtype=float)
     evaluate = _Evaluations(problem, x, profile)
-    if (broyden or extend) and not gauss_newton and hasattr(problem, "compile_forward_in_background"):
-        problem.compile_forward_in_background(x)  # chord and extension trials are forwards: compiled beside the first Jacobian
     x, r, jac, pred, ok = evaluate(x, True)
     loss = float(r @ r) if ok else math.nan
     if not (ok and math.isfinite(loss)):
