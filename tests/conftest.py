@@ -14,6 +14,32 @@ import pytest  # noqa: E402
 jax.config.update("jax_enable_x64", True)
 jax.config.update("jax_numpy_dtype_promotion", "standard")
 
+#: The two xdist workers share one JAX compilation cache, created empty for this run and removed after it, so a
+#: program that both compile (the reference model's simulation, its sensitivities) is compiled once: the newcomer's
+#: first run, with nothing carried over from an earlier one.
+SHARED_JAX_CACHE = "FPVJAX_TEST_SHARED_JAX_CACHE"
+if os.environ.get(SHARED_JAX_CACHE) and os.environ.get("PYTEST_XDIST_WORKER"):
+    jax.config.update("jax_compilation_cache_dir", os.environ[SHARED_JAX_CACHE])
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.5)
+
+
+def pytest_configure(config):
+    """The controller of an xdist run makes the shared cache before it starts the workers (they inherit it)."""
+    if getattr(config, "workerinput", None) is None and config.getoption("numprocesses", None):
+        import tempfile
+
+        config._fpvjax_jax_cache = tempfile.mkdtemp(prefix="fpvjax-test-jax-")
+        os.environ[SHARED_JAX_CACHE] = config._fpvjax_jax_cache
+
+
+def pytest_unconfigure(config):
+    path = getattr(config, "_fpvjax_jax_cache", None)
+    if path:
+        import shutil
+
+        shutil.rmtree(path, ignore_errors=True)
+        os.environ.pop(SHARED_JAX_CACHE, None)
+
 @pytest.fixture(autouse=True)
 def _isolated_cache(tmp_path_factory, monkeypatch):
     """Tests never read or write the user's cache."""
