@@ -293,7 +293,13 @@ def synthetic(hidden, case, seed, db, *, extra=None, params=None):
     key = (json.dumps(hidden, sort_keys=True), case, seed, None if extra is None else extra.name,
            json.dumps(params, sort_keys=True))
     if key not in _RUNS:
-        if extra is None:
+        if extra is None and not hidden:
+            # The base model alone: every library effect is exactly neutral at its initial value (tested above), so
+            # this is the truth synthetic_run builds, on the base model's solve that the other tests compile anyway.
+            from fpvjax.calibrate import synthesize
+
+            _RUNS[key] = synthesize(case, db=db, duration=DURATION, seed=seed, noise_frac=NOISE, params=params)
+        elif extra is None:
             _RUNS[key] = synthetic_run(case, hidden, candidates=CANDIDATES, db=db, duration=DURATION, seed=seed,
                                        noise_frac=NOISE, params=params)
         else:
