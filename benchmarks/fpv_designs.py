@@ -16,9 +16,11 @@ simulation of the operational case ``FPV-OPER`` (JONSWAP Hs 1 m, Tp 5 s at 0 deg
 array with the reference rope pattern (ropes along x too, no hinges) as the peer, in
 back-to-back pairs (the ratio of the pairs' times; ``time_domain.paired_ratio``).  Also the
 design statistics of the 10x10 (or largest) run: DEL and MPM of the worst hinge moment and
-fender force, the fender contacts, and one gradient-based design change on the 2x3 array:
-d(Dirlik DEL of the worst hinge's moment)/d(hinge rotational stiffness) by reverse-mode autodiff
-and the DEL after one step along it.
+fender force, the fender contacts, and the design derivative on the 2x3 array:
+d(Dirlik DEL of the worst hinge's moment)/d(hinge rotational stiffness) by reverse-mode autodiff,
+checked against central differences (``fpvjax.sweep.checked_derivative``), with the cross-row ropes
+and without them, and the DEL after one first-order step where the derivative passes its check
+(``--design-only`` reruns just this part).
 
 Writes ``benchmarks/results/fpv_designs.json``.
 """
@@ -136,35 +138,59 @@ def design_summary(n_rows, n_cols, duration):
             "anchor_tension_max_N": max(float(np.max(sim.outputs[f"anchor{j}_tension"])) for j in range(1, 5))}
 
 
+#: The design derivative's solver: a constant step (inside the explicit stability limit of the joints), so the
+#: computed DEL is a smooth function of the stiffness wherever the physics is (an adaptive step sequence that
+#: changes with the parameter would add its own noise to the central differences).
+DESIGN_SETTINGS = SolverSettings(step=0.005)
+
+
+def without_ropes(model):
+    """The same array with its cross-row ropes taken out: rows joined only by their fenders."""
+    import equinox as eqx
+
+    return eqx.tree_at(lambda m: m.forces, model, tuple(e for e in model.forces if e.name != "ropes"))
+
+
 def design_gradient(duration):
-    """d(Dirlik DEL of the worst hinge moment)/d(hinge rotational stiffness) on the 2x3 array, and one step."""
+    """The checked derivative of the worst hinge's Dirlik DEL with respect to the hinges' rotational stiffness on
+    the 2x3 array, with its cross-row ropes (the example) and without them, and one first-order step where the
+    derivative passes its check (``fpvjax.sweep.checked_derivative``)."""
+    from fpvjax.sweep import checked_derivative, first_order_step
+
     _, db, model, case = build(2, 3)
     load = wave_load(case.wave(), db, duration=duration)
     dt = 0.25
     ts = jnp.arange(0.25 * duration, duration, dt)
-    hinges = model.element("hinges")
+    out = {"duration_s": duration, "solver_step_s": DESIGN_SETTINGS.step, "variants": {}}
+    for label, base in (("ropes", model), ("no_ropes", without_ropes(model))):
+        def dels(k_r, base=base):
+            m = set_parameters(base, {"hinges.rotational_stiffness": k_r})
+            (states,), _, _ = solve(m, load, m.initial_state(), (ts,), float(duration), DESIGN_SETTINGS, 200000)
+            mx = jax.vmap(lambda q, v: m.element("hinges").joint_loads(q, v, m)[1][:, 0])(states.q, states.v)
 
-    def dels(k_r):
-        m = set_parameters(model, {"hinges.rotational_stiffness": k_r})
-        (states,), _, _ = solve(m, load, m.initial_state(), (ts,), float(duration), SETTINGS, 200000)
-        mx = jax.vmap(lambda q, v: m.element("hinges").joint_loads(q, v, m)[1][:, 0])(states.q, states.v)
+            def one(x):
+                f, s = periodogram(x, dt)
+                return dirlik_del(*spectral_moments(f, s), slope=3.0, duration=0.75 * duration,
+                                  reference_cycles=0.75 * duration)
 
-        def one(x):
-            f, s = periodogram(x, dt)
-            return dirlik_del(*spectral_moments(f, s), slope=3.0, duration=0.75 * duration, reference_cycles=0.75 * duration)
+            return jax.vmap(one, in_axes=1)(mx)
 
-        return jax.vmap(one, in_axes=1)(mx)
-
-    k0 = float(hinges.stiffness[0, 3])
-    d0 = np.asarray(dels(k0))
-    worst = int(np.argmax(d0))
-    grad = float(jax.grad(lambda k: dels(k)[worst])(k0))
-    # one step that would halve the worst DEL to first order, limited to a factor 2 in the stiffness
-    k1 = float(np.clip(k0 - 0.5 * d0[worst] / grad, 0.5 * k0, 2.0 * k0)) if grad != 0 else k0
-    d1 = np.asarray(dels(k1))
-    return {"worst_hinge": hinges.joint_names[worst], "k_r0_Nm_per_rad": k0, "del0_Nm": float(d0[worst]),
-            "d_del_d_k_r_m": grad, "k_r1_Nm_per_rad": k1, "del1_Nm": float(d1[worst]),
-            "worst_del1_Nm": float(d1.max()), "duration_s": duration}
+        k0 = float(base.element("hinges").stiffness[0, 3])
+        s = time.perf_counter()
+        d0 = np.asarray(dels(k0))
+        worst = int(np.argmax(d0))
+        check = checked_derivative(lambda k: dels(k)[worst], k0, rel_steps=(1e-3, 1e-2))
+        row = {"worst_hinge": base.element("hinges").joint_names[worst], "dels0_Nm": d0.tolist(),
+               "check": check.to_dict()}
+        k1 = first_order_step(check, target=0.5 * check.value)  # halve the worst DEL to first order
+        if k1 is not None:
+            d1 = np.asarray(dels(k1))
+            row.update(k_r1_Nm_per_rad=k1, predicted_del1_Nm=check.value + check.derivative * (k1 - k0),
+                       del1_Nm=float(d1[worst]), dels1_Nm=d1.tolist(), worst_del1_Nm=float(d1.max()))
+        row["wall_s"] = time.perf_counter() - s
+        out["variants"][label] = row
+        print(f"{label}: {check.reason}", flush=True)
+    return out
 
 
 def main(argv=None):
@@ -172,6 +198,7 @@ def main(argv=None):
     ap.add_argument("--sizes", default="2x3,6x6,10x10")
     ap.add_argument("--duration", type=float, default=30.0, help="simulated seconds per timing run (full scale)")
     ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--design-only", action="store_true", help="only the design derivative (kept beside the sizes)")
     args = ap.parse_args(argv)
     sizes = [tuple(int(v) for v in s.split("x")) for s in ("2x3,6x6" if args.quick else args.sizes).split(",")]
     duration = 10.0 if args.quick else args.duration
@@ -179,6 +206,13 @@ def main(argv=None):
     result = {"machine": machine_info({"jax": jax.__version__}), "code": code_info(), "settings":
               {"rtol": SETTINGS.rtol, "atol": SETTINGS.atol, "solver": SETTINGS.solver, "repeats": REPEATS,
                "panel_size_m": HYDRO.panel_size, "n_omega": len(HYDRO.omegas), "interaction": HYDRO.interaction}}
+    if args.design_only:
+        result = json.loads(OUT.read_text()) if OUT.exists() else result
+        result["design_gradient"] = design_gradient(2 * duration)
+        result["design_gradient"].update(machine=machine_info({"jax": jax.__version__}), code=code_info())
+        OUT.write_text(json.dumps(result, indent=1))
+        print(f"wrote {OUT}")
+        return
     rows = []
     for n_rows, n_cols in sizes:
         rows.append(size_row(n_rows, n_cols, duration))

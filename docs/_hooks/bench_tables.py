@@ -373,6 +373,37 @@ def calibration_coverage(results: Path) -> str:
         "`python calibrate/coverage.py --set wr3 --duration 30` and `python calibrate/coverage.py --set demo`.</small>\n")
 
 
+def fpv_design_sizes(results: Path) -> str:
+    d = _load(results, "fpv_designs")
+    rows = [[f"{r['size']} ({r['floats']})", r["hinged_steps"], f"{r['hinged_wall_per_simulated_s']:.3f}",
+             f"{r['ropes_wall_per_simulated_s']:.3f}", f"{r['hinged_over_ropes_median_pair_ratio']:.2f}",
+             f"{r['load_before']:.1f}"] for r in d["sizes"]]
+    return (f"Operational case, {d['sizes'][0]['duration_s']:g} s simulated, explicit {d['settings']['solver']} at rtol "
+            f"{d['settings']['rtol']:g}, median of {d['settings']['repeats']} runs.\n\n"
+            + _table(["array (floats)", "hinged: solver steps", "hinged, wall s per simulated s",
+                      "ropes peer, wall s per simulated s", "hinged / ropes (pairs)", "load average"], rows)
+            + _source("fpv_designs", "`sizes`"))
+
+
+def fpv_design_derivative(results: Path) -> str:
+    g = _load(results, "fpv_designs")["design_gradient"]
+    words = {"ropes": "the example (cross-row ropes)", "no_ropes": "rows joined by fenders only"}
+    rows = []
+    for key, v in g["variants"].items():
+        c = v["check"]
+        fds = ", ".join(f"{d:.4g} (step {h})" for h, d in c["central"].items())
+        step = (f"{c['x']:.3g} -> {v['k_r1_Nm_per_rad']:.3g}: worst DEL {c['value']:.4g} -> {v['del1_Nm']:.4g} N m "
+                f"(first order {v['predicted_del1_Nm']:.4g}; largest hinge after {v['worst_del1_Nm']:.4g})"
+                if "k_r1_Nm_per_rad" in v else "none (refused)")
+        rows.append([words.get(key, key), v["worst_hinge"], f"{c['value']:.4g}", f"{c['derivative']:.4g}", fds,
+                     "passes" if c["smooth"] else "**refused**", step])
+    return (f"2x3 array, {g['duration_s']:g} s, constant {g['solver_step_s'] * 1e3:g} ms step; d(Dirlik DEL of the worst "
+            "hinge moment about its line)/d(hinge rotational stiffness), m.\n\n"
+            + _table(["array", "worst hinge", "DEL [N m]", "autodiff", "central differences", "check (5 %)",
+                      "first-order step of k_r [N m/rad]"], rows)
+            + _source("fpv_designs", "`design_gradient.variants`; `--design-only` reruns it"))
+
+
 TABLES = {
     "discovery_proofs": discovery_proofs,
     "calibration_coverage": calibration_coverage,
@@ -388,4 +419,6 @@ TABLES = {
     "calibration": calibration,
     "large_arrays_bem": large_arrays_bem,
     "large_arrays_time": large_arrays_time,
+    "fpv_design_sizes": fpv_design_sizes,
+    "fpv_design_derivative": fpv_design_derivative,
 }

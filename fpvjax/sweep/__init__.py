@@ -1,5 +1,11 @@
-"""Parameter sweeps (vmap, chunks, devices, Dask), Monte Carlo over seeds, and gradient sensitivities."""
+"""Parameter sweeps (vmap, chunks, devices, Dask), Monte Carlo over seeds, gradient sensitivities, and design
+derivatives checked before a step is taken along them."""
 
+from ._checked import (
+    CheckedDerivative as CheckedDerivative,
+    checked_derivative as checked_derivative,
+    first_order_step as first_order_step,
+)
 from ._plan import CASE_FIELDS as CASE_FIELDS, SweepPlan as SweepPlan, make_plan as make_plan
 from ._results import dataset_runs as dataset_runs
 from ._sweep import DEFAULT_MEMORY_BUDGET as DEFAULT_MEMORY_BUDGET, sweep as sweep
