@@ -5,6 +5,8 @@ Usage::
     python benchmarks/fpv_designs.py                 # sizes 2x3, 6x6, 10x10 (~15 min here)
     python benchmarks/fpv_designs.py --sizes 2x3,6x6,10x10,20x20
     python benchmarks/fpv_designs.py --quick         # smoke run (2x3 and 6x6, 10 s simulated)
+    python benchmarks/fpv_designs.py --design-only   # only the checked design derivative
+    python benchmarks/fpv_designs.py --sizes 2x3,6x6,10x10,20x20 --duration 5 --no-gradient
 
 For each size: the hydrodynamic database (``interaction="none"``: one full-scale pontoon solved
 by capytaine at a coarse mesh, replicated with the wave phase of each float's position), the
@@ -199,6 +201,7 @@ def main(argv=None):
     ap.add_argument("--duration", type=float, default=30.0, help="simulated seconds per timing run (full scale)")
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--design-only", action="store_true", help="only the design derivative (kept beside the sizes)")
+    ap.add_argument("--no-gradient", action="store_true", help="keep the design derivative already in the JSON")
     args = ap.parse_args(argv)
     sizes = [tuple(int(v) for v in s.split("x")) for s in ("2x3,6x6" if args.quick else args.sizes).split(",")]
     duration = 10.0 if args.quick else args.duration
@@ -213,21 +216,38 @@ def main(argv=None):
         OUT.write_text(json.dumps(result, indent=1))
         print(f"wrote {OUT}")
         return
+    previous = json.loads(OUT.read_text()) if OUT.exists() else {}
     rows = []
     for n_rows, n_cols in sizes:
         rows.append(size_row(n_rows, n_cols, duration))
         print(f"{rows[-1]['size']:>6} floats {rows[-1]['floats']:4d}: hinged {rows[-1]['hinged_wall_per_simulated_s']:.3f} "
               f"s/s ({rows[-1]['hinged_steps']} steps), ropes {rows[-1]['ropes_wall_per_simulated_s']:.3f} s/s, "
               f"pair ratio {rows[-1]['hinged_over_ropes_median_pair_ratio']:.2f}", flush=True)
-    result["sizes"] = rows
+        result["sizes"] = rows
+        result["growth_exponent"] = growth_exponents(rows)
+        OUT.parent.mkdir(parents=True, exist_ok=True)
+        OUT.write_text(json.dumps({**previous, **result}, indent=1))  # each size kept as it is measured
+    print(f"growth exponents (wall per simulated second against floats): {result['growth_exponent']}", flush=True)
     largest = max(sizes, key=lambda s: s[0] * s[1])
     result["design"] = design_summary(*largest, 2 * duration)
     print(json.dumps(result["design"], indent=1), flush=True)
-    result["design_gradient"] = design_gradient(2 * duration)
-    print(json.dumps(result["design_gradient"], indent=1), flush=True)
-    OUT.parent.mkdir(parents=True, exist_ok=True)
+    if args.no_gradient and "design_gradient" in previous:
+        result["design_gradient"] = previous["design_gradient"]
+    else:
+        result["design_gradient"] = design_gradient(2 * duration)
+        print(json.dumps(result["design_gradient"], indent=1), flush=True)
     OUT.write_text(json.dumps(result, indent=1))
     print(f"wrote {OUT}")
+
+
+def growth_exponents(rows):
+    """Least-squares slope of log(wall per simulated second) against log(floats), hinged and ropes (None below two
+    sizes)."""
+    if len(rows) < 2:
+        return None
+    n = np.log([r["floats"] for r in rows])
+    return {p: float(np.polyfit(n, np.log([r[f"{p}_wall_per_simulated_s"] for r in rows]), 1)[0])
+            for p in ("hinged", "ropes")}
 
 
 if __name__ == "__main__":

@@ -32,6 +32,20 @@ def pytest_configure(config):
         os.environ[SHARED_JAX_CACHE] = config._fpvjax_jax_cache
 
 
+#: The longest files first (seconds of test time on the 2-core machine, ``--durations=0`` summed per file), so
+#: xdist's loadfile scheduling hands the long ones out early and the short ones fill the end of both workers
+#: (longest-processing-time order); any other file keeps its place after them.
+LONGEST_FILES = ("test_discover.py", "test_calibrate.py", "test_sweep.py", "test_mooring_lm.py", "test_time_domain.py",
+                 "test_nonlinear_field.py", "test_implicit.py", "test_nonlinear_waves.py", "test_decay_cli.py",
+                 "test_element_jacobians.py", "test_compile_overlap.py", "test_large_arrays.py",
+                 "test_fpv_connectors.py", "test_drift.py", "test_statics_modal.py", "test_cases.py")
+
+
+def pytest_collection_modifyitems(config, items):
+    rank = {name: i for i, name in enumerate(LONGEST_FILES)}
+    items.sort(key=lambda item: rank.get(item.path.name, len(rank)))  # stable: each file's own order is kept
+
+
 def pytest_unconfigure(config):
     path = getattr(config, "_fpvjax_jax_cache", None)
     if path:

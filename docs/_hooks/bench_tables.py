@@ -382,7 +382,9 @@ def fpv_design_sizes(results: Path) -> str:
             f"{d['settings']['rtol']:g}, median of {d['settings']['repeats']} runs.\n\n"
             + _table(["array (floats)", "hinged: solver steps", "hinged, wall s per simulated s",
                       "ropes peer, wall s per simulated s", "hinged / ropes (pairs)", "load average"], rows)
-            + _source("fpv_designs", "`sizes`"))
+            + ("" if not d.get("growth_exponent") else "\n\nGrowth of the wall time with the floats (least-squares exponent): "
+               + ", ".join(f"{k} {v:.2f}" for k, v in d["growth_exponent"].items()) + ".")
+            + _source("fpv_designs", "`sizes`, `growth_exponent`"))
 
 
 def fpv_design_derivative(results: Path) -> str:
