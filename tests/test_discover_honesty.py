@@ -377,3 +377,49 @@ def test_a_run_far_from_the_others_is_refitted_from_their_mean_and_kept_only_in_
     starts.clear()  # runs that agree (b and c within 3 standard errors of the others) are not refitted
     agree = {k: _run_fit({"c": v}, {"c": 1.7e-3}, 6e-4) for k, v in enumerate((1.998, 2.000, 2.002))}
     assert _consensus.consensus_restarts(problem, agree, [0], [0], 4) == agree and not starts
+
+
+def test_a_learned_term_is_named_only_when_it_holds_with_one_value_in_every_training_run():
+    """Two training runs: a steady surge force of 1.5 mN in both (physical: named), and a steady pitch moment of
+    60 uN m in one run and 6 uN m in the other (a term standing in for something else: run-dependent, not named);
+    a library column that fits both runs with one coefficient keeps its name, one that needs two loses it."""
+    from fpvjax.discover._regress import name_force, per_run_consistency
+
+    rng = np.random.default_rng(3)
+    n, nb = 150, 6
+    dof = np.broadcast_to(np.arange(6), (n, nb, 6)).ravel()
+
+    def run(pitch, uptake):
+        target = np.zeros((n, nb, 6))
+        target[:, :, 0] = 1.5e-3
+        target[:, :, 4] = pitch
+        weight = np.zeros((n, nb, 6))
+        weight[:, :, 2] = -0.1 * 0.0135 * 9.81 * (1.0 + 0.2 * rng.standard_normal((n, nb)))  # a varying column
+        target[:, :, 2] = uptake * weight[:, :, 2]
+        generic = {}
+        for j in range(6):
+            col = np.zeros((n, nb, 6))
+            col[:, :, j] = 1.0
+            generic[("constant", j)] = col.ravel()
+        return target.ravel(), {"absorption (mass_fraction = 0.1 -)": (weight.ravel(), (0.0, 18.0))}, generic, dof
+
+    for uptakes, library_kept in (((0.5, 0.5), True), ((0.9, 0.1), False)):
+        runs = [run(60e-6, uptakes[0]), run(6e-6, uptakes[1])]
+        y = np.concatenate([r[0] for r in runs])
+        lib = {k: (np.concatenate([r[1][k][0] for r in runs]), v[1]) for k, v in runs[0][1].items()}
+        gen = {k: np.concatenate([r[2][k] for r in runs]) for k in runs[0][2]}
+        out = per_run_consistency(name_force(y, lib, gen, np.concatenate([r[3] for r in runs])), runs)
+        terms = {(t["kind"], t["dof"]): t for t in out["generic_terms"]}
+        surge, pitch = terms[("constant", "surge")], terms[("constant", "pitch")]
+        assert surge["consistent"] and surge["per_run"] == pytest.approx([1.5e-3, 1.5e-3], rel=1e-9)
+        assert not pitch["consistent"] and pitch["per_run"] == pytest.approx([60e-6, 6e-6], rel=1e-9)
+        assert pitch["value"] == pytest.approx(33e-6, rel=1e-9)  # the joint fit: the mean of the two
+        named, _, rest = out["summary_terms"].partition("; run-dependent")
+        assert "a steady surge force of 1.5 mN per float" in named and "pitch" not in named
+        assert rest.startswith(", so not named: ") and \
+            "a steady pitch moment (60 uN m / 6 uN m in the training runs)" in rest, out["summary_terms"]
+        assert out["library_consistent"] is library_kept
+    # one training run: nothing to compare, every term kept
+    single = run(60e-6, 0.5)
+    out = per_run_consistency(name_force(single[0], single[1], single[2], single[3]), [single])
+    assert all(t["consistent"] for t in out["generic_terms"])

@@ -33,7 +33,8 @@ learned force that drives the simulation off: 0.09 -> 118 in three steps at the 
 rate on a sum-frequency truth), returns to the best weights at half the learning rate with
 its patience renewed.  Base parameters and
 time offsets stay at the current fit.  What it learned is then named by
-:func:`fpvjax.discover._regress.name_force`.
+:func:`fpvjax.discover._regress.name_force`, and only by terms that hold with one value in
+every training run (:func:`fpvjax.discover._regress.per_run_consistency`).
 """
 
 from __future__ import annotations
@@ -51,7 +52,7 @@ import numpy as np
 from ..model import ForceElement
 from ._drive import WaveDrive
 from ._forward import realised_model, residual
-from ._regress import R2_NAMED, name_force, stlsq
+from ._regress import R2_NAMED, name_force, per_run_consistency, stlsq
 
 __all__ = ["LearnedForce", "LearnedResult", "learned_correction", "learned_force", "stlsq", "R2_NAMED"]
 
@@ -314,19 +315,19 @@ def learned_correction(problem, current, held, *, width: int = 16, depth: int = 
         _, r = _offset_gauss_newton(sim, problem.tau(held.x, k), problem.kernels[k])
         after += float(jnp.sum(r * r))
     after = math.sqrt(after) if problem.holdout_runs else math.nan
-    ys, dofs, lib, gen = [], [], {}, {}
+    per_run = []  # (force, library columns, generic columns, DOF of each row) of every training run
     for k in problem.train_runs:
         grid, q, v, force, model = _trajectory(u, problem.kernels[k], learned, problem.drives[k])
-        ys.append(np.asarray(force).ravel())
-        dofs.append(np.broadcast_to(np.arange(6), force.shape).ravel())
         library, generic = _columns(problem, k, grid, q, v, q_ref, model)
-        for label, (col, rng) in library.items():
-            lib.setdefault(label, ([], rng))[0].append(col.ravel())
-        for key, col in generic.items():
-            gen.setdefault(key, []).append(col.ravel())
-    y = np.concatenate(ys)
-    named = name_force(y, {k: (np.concatenate(c), rng) for k, (c, rng) in lib.items()},
-                       {k: np.concatenate(c) for k, c in gen.items()}, np.concatenate(dofs), OUTPUT_SCALE)
+        per_run.append((np.asarray(force).ravel(), {label: (col.ravel(), rng) for label, (col, rng) in library.items()},
+                        {key: col.ravel() for key, col in generic.items()},
+                        np.broadcast_to(np.arange(6), force.shape).ravel()))
+    joined_library = {label: (np.concatenate([r[1][label][0] for r in per_run]), rng)
+                      for label, (_, rng) in per_run[0][1].items()}
+    joined_generic = {key: np.concatenate([r[2][key] for r in per_run]) for key in per_run[0][2]}
+    named = name_force(np.concatenate([r[0] for r in per_run]), joined_library, joined_generic,
+                       np.concatenate([r[3] for r in per_run]), OUTPUT_SCALE)
+    named = per_run_consistency(named, per_run, OUTPUT_SCALE)
     floor = math.nan if noise_floor is None else float(noise_floor)
     gap = (before - after) / (before - floor) if math.isfinite(floor) and before > floor else 0.0
     text = f"held-out error {before:.4g} -> {after:.4g}" if held is not None else "no held-out runs"
@@ -339,6 +340,8 @@ def learned_correction(problem, current, held, *, width: int = 16, depth: int = 
         summary = (f"The missing effect is not in the library: the learned correction ({text}) is "
                    f"{named['summary_terms']} (generic terms R^2 = {named['full_r2']:.2f}; the library with physical "
                    f"signs explains R^2 = {named['library_r2']:.2f}).")
+        if named["library_r2"] >= R2_NAMED and not named["library_consistent"]:
+            summary += " The library's coefficients differ between the training runs, so it is not named."
     terms = {f"{t['kind']} ({t['dof']})": t["value"] for t in named["generic_terms"]}
     return LearnedResult(before, after, history, vhistory, named["library_r2"], named["full_r2"], terms, named["named"],
                          summary, floor, gap, named["generic_terms"], named["library_terms"], stopped)

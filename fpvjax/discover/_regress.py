@@ -24,6 +24,13 @@ below ``threshold`` of the target's norm are dropped and the rest refitted.  The
 *explains* the learned force only if its coefficients are admissible (inside their
 ranges, none at a bound) and it alone reaches :math:`R^2 \ge` ``R2_NAMED``; otherwise the
 strongest generic terms are named in words and units.
+
+One value for every run.  A physical term has one coefficient in every training run; a term
+that only fits structure of one record (a steady moment standing in for a wave-dependent
+load, say) does not.  :func:`per_run_consistency` refits the terms the joint regression kept
+on each training run alone and marks a term *consistent* when every run's coefficient has the
+joint one's sign and lies within ``RUN_SPREAD`` of it.  Only consistent terms name the
+learned force; the others are reported as run-dependent, with their per-run values.
 """
 
 from __future__ import annotations
@@ -35,6 +42,8 @@ from scipy.optimize import lsq_linear
 
 #: The library explains the learned force when its R^2 reaches this.
 R2_NAMED = 0.8
+#: A term is consistent when each training run's own coefficient lies within this fraction of the joint one.
+RUN_SPREAD = 0.3
 DOF_WORDS = ("surge", "sway", "heave", "roll", "pitch", "yaw")
 _KIND_WORDS = {
     "constant": ("a steady {dof} {load} of {value} per float", ("N", "N m")),
@@ -153,4 +162,67 @@ def name_force(y, library: dict, generic: dict, dof_of_row, dof_scale=(1e-3, 1e-
     out["summary_terms"] = ", with ".join(strong) if strong else "no term above 2 % of the learned force"
     if not math.isfinite(out["library_r2"]):
         out["library_r2"] = 0.0
+    return out
+
+
+def _refit(X, y):
+    return np.linalg.lstsq(X, y, rcond=None)[0] if X.shape[1] else np.zeros(0)
+
+
+def per_run_consistency(named: dict, runs, dof_scale=(1e-3, 1e-3, 1e-3, 1e-5, 1e-5, 1e-5), *,
+                        spread: float = RUN_SPREAD) -> dict:
+    """Mark each term of ``named`` (the output of :func:`name_force`) consistent or run-dependent (module doc).
+
+    Args:
+        runs: per training run ``(y, library {label: (column, range)}, generic {(kind, dof): column}, dof_of_row)``,
+            the same columns :func:`name_force` was given, one run's rows each.
+    Returns ``named`` with ``per_run`` (list of coefficients) and ``consistent`` on every generic term, a
+    ``library_consistent`` flag, ``named`` kept only when the library's terms are consistent, and
+    ``summary_terms`` naming the consistent terms (the run-dependent ones after them, marked so).
+    """
+    out = dict(named)
+    if len(runs) < 2:
+        out["generic_terms"] = [{**t, "per_run": [t["value"]], "consistent": True} for t in named["generic_terms"]]
+        out["library_consistent"] = True
+        return out
+    scale = np.asarray(dof_scale, dtype=float)
+
+    def agree(joint, values):
+        return all(np.sign(v) == np.sign(joint) and abs(v - joint) <= spread * abs(joint) for v in values)
+
+    lib = [k for k, c in named["library_terms"].items() if c != 0]
+    lib_runs = []
+    for y, library, _, dof in runs:
+        w = 1.0 / scale[np.asarray(dof)]
+        X = np.stack([library[k][0] for k in lib], axis=1) * w[:, None] if lib else np.zeros((len(y), 0))
+        lib_runs.append(_refit(X, y * w))
+    out["library_consistent"] = all(agree(named["library_terms"][k], [c[i] for c in lib_runs]) for i, k in enumerate(lib))
+    if out["named"] and not out["library_consistent"]:
+        out["named"] = None
+    terms = []
+    for t in named["generic_terms"]:
+        j = DOF_WORDS.index(t["dof"])
+        keys = [(u["kind"], j) for u in named["generic_terms"] if u["dof"] == t["dof"]]
+        values = []
+        for y, _, generic, dof in runs:
+            rows = np.asarray(dof) == j
+            w = 1.0 / scale[j]
+            c = _refit(np.stack([generic[k][rows] for k in keys], axis=1) * w, y[rows] * w)
+            values.append(float(c[keys.index((t["kind"], j))]))
+        terms.append({**t, "per_run": values, "consistent": agree(t["value"], values)})
+    out["generic_terms"] = terms
+    strong = [t for t in terms if t["share"] >= 0.02]
+    good = [t["words"] for t in strong if t["consistent"]][:3]
+    bad = [t for t in strong if not t["consistent"]][:2]
+    text = ", with ".join(good) if good else "no term that holds in every training run"
+    if bad:
+        def per_run(t):
+            unit = _KIND_WORDS[t["kind"]][1][DOF_WORDS.index(t["dof"]) >= 3]
+            return " / ".join(_si(v, unit) for v in t["per_run"])
+
+        text += "; run-dependent, so not named: " + "; ".join(
+            f"{t['words'].rsplit(' of ', 1)[0]} ({per_run(t)} in the training runs)" for t in bad)
+    if not strong:
+        text = named["summary_terms"]
+    out["summary_terms"] = text
     return out
