@@ -16,7 +16,9 @@ jax.config.update("jax_numpy_dtype_promotion", "standard")
 
 #: The two xdist workers share one JAX compilation cache, created empty for this run and removed after it, so a
 #: program that both compile (the reference model's simulation, its sensitivities) is compiled once: the newcomer's
-#: first run, with nothing carried over from an earlier one.
+#: first run, with nothing carried over from an earlier one.  JAX writes entries without a lock; an entry the other
+#: worker reads half-written fails to decompress, which JAX reports as a warning and answers by compiling
+#: (``jax_raise_persistent_cache_errors`` is off).
 SHARED_JAX_CACHE = "FPVJAX_TEST_SHARED_JAX_CACHE"
 if os.environ.get(SHARED_JAX_CACHE) and os.environ.get("PYTEST_XDIST_WORKER"):
     jax.config.update("jax_compilation_cache_dir", os.environ[SHARED_JAX_CACHE])
