@@ -378,8 +378,12 @@ def fpv_design_sizes(results: Path) -> str:
     rows = [[f"{r['size']} ({r['floats']})", r["hinged_steps"], f"{r['hinged_wall_per_simulated_s']:.3f}",
              f"{r['ropes_wall_per_simulated_s']:.3f}", f"{r['hinged_over_ropes_median_pair_ratio']:.2f}",
              f"{r['load_before']:.1f}"] for r in d["sizes"]]
-    return (f"Operational case, {d['sizes'][0]['duration_s']:g} s simulated, explicit {d['settings']['solver']} at rtol "
-            f"{d['settings']['rtol']:g}, median of {d['settings']['repeats']} runs.\n\n"
+    m = d["machine"]
+    threads = ("single-threaded XLA" if "multi_thread_eigen=false" in str(m.get("threads_env", {}).get("XLA_FLAGS") or "")
+               else "XLA's threads")
+    return (f"Operational case, {d['sizes'][0]['duration_s']:g} s simulated from rest, explicit {d['settings']['solver']} "
+            f"at rtol {d['settings']['rtol']:g}, median of {d['settings']['repeats']} runs, on {m.get('affinity')} "
+            f"core(s) ({threads}).\n\n"
             + _table(["array (floats)", "hinged: solver steps", "hinged, wall s per simulated s",
                       "ropes peer, wall s per simulated s", "hinged / ropes (pairs)", "load average"], rows)
             + ("" if not d.get("growth_exponent") else "\n\nGrowth of the wall time with the floats (least-squares exponent): "
