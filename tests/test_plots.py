@@ -264,7 +264,7 @@ def test_decay_plot_peaks_and_fit(tmp_path):
 def test_plot_run_writes_the_standard_set(tmp_path):
     out = tmp_path / "plots"
     paths = plot_run(_run(), out, array=default_array(), prefix="WR3_", dpi=60)
-    names = ["motions", "spectra", "tensions", "tension_statistics", "snatch", "plan"]
+    names = ["motions", "spectra", "tensions", "tension_statistics", "snatch", "plan", "design_statistics"]
     assert paths == [out / f"WR3_{n}.png" for n in names]
     assert sorted(os.listdir(out)) == sorted(p.name for p in paths)  # no temporary files left
     for p in paths:
@@ -275,7 +275,7 @@ def test_plot_run_writes_the_standard_set(tmp_path):
     assert motions.shape[:2] == (round(4 * 2.2 * 60), 8 * 60)  # four panels of 2.2 in, 8 in wide
     no_array = plot_run(_run().select(["body1_heave", "rope1_tension"]), tmp_path / "few", dpi=60)
     assert [p.name for p in no_array] == ["motions.png", "spectra.png", "tensions.png", "tension_statistics.png",
-                                          "snatch.png"]
+                                          "snatch.png", "design_statistics.png"]
 
 
 def test_plot_run_leaves_nothing_half_written(tmp_path, monkeypatch):
@@ -314,3 +314,28 @@ def test_save_figure_is_atomic(tmp_path):
     assert list(tmp_path.iterdir()) == []
     path = save_figure(fig, tmp_path / "heave.png", dpi=50)
     _assert_png(path, fig, 50)
+
+
+def test_design_statistics_bars_are_the_dels_and_mpms(tmp_path):
+    """Forces in N on the left, joint moments in N m on the right; each bar the statistic of its channel (a missing
+    MPM a missing bar)."""
+    from fpvjax.analysis import run_design_statistics
+    from fpvjax.plots import plot_design_statistics
+
+    stats = run_design_statistics(_run())
+    assert {"rope1_tension", "line1_tension"} <= set(stats)
+    stats["hinge1_moment_x"] = {"del": 12.5, "mpm": None, "slope": 3.0, "reference_cycles": 10.0}
+    fig = plot_design_statistics(stats, path=tmp_path / "design.png", dpi=80)
+    forces = sorted(n for n in stats if not n.endswith("_moment_x"))
+    (del_n, del_nm), (mpm_n, mpm_nm) = [fig.axes[0], fig.axes[1]], [fig.axes[2], fig.axes[3]]
+    assert [a.get_ylabel() for a in (del_n, del_nm, mpm_n, mpm_nm)] == ["DEL [N]", "DEL [N m]", "MPM [N]", "MPM [N m]"]
+    np.testing.assert_allclose([b.get_height() for b in del_n.patches], [stats[n]["del"] for n in forces], rtol=1e-15)
+    np.testing.assert_allclose([b.get_height() for b in mpm_n.patches],
+                               [np.nan if stats[n]["mpm"] is None else stats[n]["mpm"] for n in forces], rtol=1e-15)
+    assert [b.get_height() for b in del_nm.patches] == [12.5] and np.isnan(mpm_nm.patches[0].get_height())
+    assert [t.get_text() for t in mpm_n.get_xticklabels()] == forces
+    _assert_png(tmp_path / "design.png", fig, 80)
+    with pytest.raises(ValueError, match="stats is empty"):
+        plot_design_statistics({})
+    with pytest.raises(ValueError, match=r"stats\['rope1_tension'\] has no 'del'"):
+        plot_design_statistics({"rope1_tension": {"mpm": 1.0}})

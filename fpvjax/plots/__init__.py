@@ -6,6 +6,7 @@ Every function takes data in SI, labels its axes in mm, deg and N, returns the
 
 from ._common import DISPLAY as DISPLAY, save_figure as save_figure
 from ._decay import plot_decay as plot_decay
+from ._design import plot_design_statistics as plot_design_statistics
 from ._plan import plot_array_plan as plot_array_plan, tension_norm as tension_norm
 from ._rao import plot_rao as plot_rao
 from ._run import MAIN_MOTIONS as MAIN_MOTIONS, plot_run as plot_run

@@ -10,8 +10,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ..analysis import detect_snatch, statistics, welch_spectrum
+from ..analysis import detect_snatch, run_design_statistics, statistics, welch_spectrum
 from ._decay import plot_decay
+from ._design import plot_design_statistics
 from ._plan import plot_array_plan
 from ._spectra import plot_spectra
 from ._tension import plot_snatch, plot_tension_statistics
@@ -89,6 +90,10 @@ def _figures(run, array, decay_channel):
                 plot_array_plan, array, rope_tensions={n: v for n, v in peak.items() if n.startswith("rope")},
                 line_tensions={n: v for n, v in peak.items() if n.startswith("line")},
                 title=f"{head}maximum tensions")))
+    design = run_design_statistics(run)
+    if design:
+        jobs.append(("design_statistics.png", partial(plot_design_statistics, design,
+                                                      title=f"{head}fatigue DEL and most probable maximum")))
     if decay_channel is not None:
         if decay_channel not in run.channels:
             raise ValueError(
@@ -117,6 +122,9 @@ def plot_run(run, out_dir, *, array=None, decay_channel=None, prefix: str = "", 
       tension), events marked;
     - ``plan.png`` (with ``array``): the plan view with each rope and line coloured by its
       maximum tension;
+    - ``design_statistics.png``: the fatigue DEL and the most probable maximum of every
+      connector load (tensions, joint reactions, fender forces;
+      :func:`fpvjax.analysis.run_design_statistics` over the whole record);
     - ``decay.png`` (with ``decay_channel``): the free-decay plot of that channel.
 
     All figures are rendered to hidden temporary files in ``out_dir`` first and moved to
