@@ -148,9 +148,7 @@ DESIGN_SETTINGS = SolverSettings(step=0.005)
 
 def without_ropes(model):
     """The same array with its cross-row ropes taken out: rows joined only by their fenders."""
-    import equinox as eqx
-
-    return eqx.tree_at(lambda m: m.forces, model, tuple(e for e in model.forces if e.name != "ropes"))
+    return model.without_forces("ropes")
 
 
 def design_gradient(duration):

@@ -26,6 +26,9 @@ def test_assemble_includes_the_arrays_ropes_and_mooring(db, array):
     _same_leaves(model, explicit)  # the default is exactly the array's ropes + quasi-static lines
     _same_leaves(case_model(array, None, db=db)[0], model)  # case_model without a case adds nothing more
     assert assemble(array, db, forces=()).forces == ()
+    _same_leaves(model.without_forces("mooring"), assemble(array, db, forces=(ropes_from_array(array),)))
+    with pytest.raises(KeyError, match="no force element 'rope'"):
+        model.without_forces("rope")
     # (mooring="lumped" reaching the lines: test_statics_modal's slow lumped-mass statics test)
 
 

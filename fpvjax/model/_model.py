@@ -144,6 +144,12 @@ class Model(eqx.Module):
         kept = tuple(e for e in self.forces if e.name not in names)
         return eqx.tree_at(lambda m: m.forces, self, kept + tuple(elements))
 
+    def without_forces(self, *names: str) -> Model:
+        """A model without the elements of these names (each must exist)."""
+        for n in names:
+            self.element(n)  # a clear KeyError naming the elements it has
+        return eqx.tree_at(lambda m: m.forces, self, tuple(e for e in self.forces if e.name not in names))
+
     def rigid_body_mass_matrix(self) -> jnp.ndarray:
         r"""Block-diagonal (n, n) rigid-body mass matrix about the reference points (Fossen 2011, eq. 3.44)."""
 
