@@ -339,3 +339,38 @@ def test_time_axis_names_are_unique_and_primary_is_the_largest_group(tmp_path):
     with xr.open_dataset(tmp_path / "three.nc", decode_times=False) as ds:
         assert set(ds.sizes) == {"time", "time_50hz", "time_50hz_2"}
     _assert_same(run, read_run(tmp_path / "three.nc"))
+
+
+def test_a_lumped_line_spring_channel_is_a_force_and_synthetic_tensions_keep_record_order():
+    """``line{j}_spring_tension`` (a lumped-mass line's spring, at the pulley) is a run channel in newtons, and a
+    synthetic run lists its tensions lines first, each line's fairlead before its spring, then the ropes, by number
+    (not by text: rope10 after rope9)."""
+    from fpvjax.calibrate._synth import _tension_order
+    from fpvjax.io import channel_quantity
+
+    assert channel_quantity("line2_spring_tension") == "force"
+    Run({"line1_spring_tension": (np.arange(3.0), np.ones(3))})
+    with pytest.raises(RunError, match="line{j}_spring_tension"):
+        channel_quantity("line1_springs")
+    names = ["rope10_tension", "line2_spring_tension", "rope9_tension", "line2_tension", "line10_tension",
+             "line1_spring_tension", "line1_tension", "hinge1_tension"]
+    assert sorted(names, key=_tension_order) == ["line1_tension", "line1_spring_tension", "line2_tension",
+                                                 "line2_spring_tension", "line10_tension", "rope9_tension",
+                                                 "rope10_tension", "hinge1_tension"]
+
+
+@pytest.mark.slow  # about 30 s (the lumped-mass truth's compile); rerun when synthesis or the run format changes
+def test_fpvjax_synth_writes_a_lumped_mass_run_with_its_spring_channels(tmp_path, capsys):
+    import json
+
+    from fpvjax.cli import main
+
+    out = tmp_path / "lumped.nc"
+    with pytest.raises(SystemExit) as done:
+        main(["synth", "--case", "WR3", "--mooring", "lumped", "--duration", "0.5", "--out", str(out), "--json"])
+    assert done.value.code == 0
+    summary = json.loads(capsys.readouterr().out)
+    run = read_run(out)
+    assert "line1_spring_tension" in summary["channels"] and "line1_spring_tension" in run.names
+    t, x = run.channels["line1_spring_tension"]
+    assert t[-1] >= 0.49 and np.all(np.isfinite(x)) and 0.1 < float(np.median(x)) < 1.0  # about the 0.245 N pretension

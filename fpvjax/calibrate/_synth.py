@@ -25,6 +25,7 @@ it was made from.
 from __future__ import annotations
 
 import math
+import re
 
 import equinox as eqx
 import jax
@@ -240,12 +241,21 @@ def _sampled_truth(model, case: LoadCase, db, q0, *, duration: float, offset: fl
     for name, x in out.items():
         if name.startswith("body"):
             channels[name] = (t_motion, x)
-    for name in sorted((n for n in out if n.endswith("_tension")), key=lambda n: (n[:4] != "line", int(n[4:-8]))):
+    for name in sorted((n for n in out if n.endswith("_tension")), key=_tension_order):
         channels[name] = (t_tension, out[name])
     if load is not None:
         channels["wave_elevation"] = (t_motion, np.asarray(jax.vmap(load.elevation)(jnp.asarray(t_motion))))
         channel_attrs["wave_elevation"] = {"x": 0.0, "y": 0.0}
     return channels, channel_attrs
+
+
+def _tension_order(name: str):
+    """Tension channels in record order: lines before ropes, each by number, a line's fairlead before its spring
+    (``line1_tension``, ``line1_spring_tension``, ..., ``rope1_tension``); any other connector after them."""
+    m = re.fullmatch(r"([a-z]+)(\d+)(\w*)_tension", name)
+    if m is None:
+        return (3, name, 0, "")
+    return ({"line": 0, "rope": 1}.get(m[1], 2), m[1], int(m[2]), m[3])
 
 
 def _degrade(channels: dict, rng, *, noise_frac: float, tension_resolution: float) -> dict:

@@ -39,6 +39,7 @@ CHANNEL_PATTERNS: tuple[tuple[str, str], ...] = (
     (rf"body{_IDX}_(surge|sway|heave)", "length"),
     (rf"body{_IDX}_(roll|pitch|yaw)", "angle"),
     (rf"line{_IDX}_tension", "force"),
+    (rf"line{_IDX}_spring_tension", "force"),  # a lumped-mass line's spring (at the pulley)
     (rf"rope{_IDX}_tension", "force"),
     (r"wave_elevation", "length"),
     # connectors (fpvjax.model: hinges, links, fenders, anchored lines), named as in the array file
@@ -48,7 +49,7 @@ CHANNEL_PATTERNS: tuple[tuple[str, str], ...] = (
     (r"[a-z][a-z0-9]*_tension", "force"),
 )
 _PATTERN_HELP = (
-    "body{i}_surge|sway|heave [m], body{i}_roll|pitch|yaw [rad], line{j}_tension [N], "
+    "body{i}_surge|sway|heave [m], body{i}_roll|pitch|yaw [rad], line{j}_tension [N], line{j}_spring_tension [N], "
     "rope{k}_tension [N], wave_elevation [m] (i, j, k = 1, 2, ...); connector channels <name>_force[_x|y|z] [N], "
     "<name>_moment_x|y|z [N m], <name>_gap [m], <name>_tension [N]"
 )
