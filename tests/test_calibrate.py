@@ -358,6 +358,21 @@ def test_cli_synth_and_calibrate_json(capsys, tmp_path):
     cost = data["simulation_counts"]["jacobian_cost_forwards"]
     assert 1.0 < cost < 20.0
     assert data["simulations"] == pytest.approx(cost * data["simulation_counts"]["jacobian"] + data["simulation_counts"]["forward"])
+    assert data["solver"] == {"name": "dopri8", "rtol": 1e-9, "atol": 1e-12}  # a regular wave: the smooth-load default
+
+
+def test_calibration_settings_follow_the_wave_loads_smoothness(db):
+    """Dopri8 where every run's wave load is harmonic (regular waves) or absent (decays), Tsit5 where one is
+    sampled (irregular, measured), both at rtol 1e-9; a step budget changes only the budget."""
+    from fpvjax.calibrate import CALIBRATION_SETTINGS, SMOOTH_LOAD_SETTINGS, calibration_settings
+    from fpvjax.waves import IrregularWave, RegularWave, wave_load
+
+    regular = wave_load(RegularWave(height=0.0624, period=1.0), db)
+    irregular = wave_load(IrregularWave(hs=0.05, tp=1.2, seed=1), db, duration=4.0)
+    assert calibration_settings([regular, None]) == SMOOTH_LOAD_SETTINGS and SMOOTH_LOAD_SETTINGS.solver == "dopri8"
+    assert calibration_settings([regular, irregular]) == CALIBRATION_SETTINGS and CALIBRATION_SETTINGS.solver == "tsit5"
+    assert SMOOTH_LOAD_SETTINGS.rtol == CALIBRATION_SETTINGS.rtol == 1e-9
+    assert calibration_settings([None], max_steps=123).max_steps == 123
 
 
 @pytest.mark.parametrize("argv, message", [

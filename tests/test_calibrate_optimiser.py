@@ -222,3 +222,27 @@ def test_a_first_stage_stops_on_its_updated_jacobian_and_the_next_fit_finishes_o
     # the first stage saved the iterations and the exact Jacobian that the tight criterion needs; a rounding stage
     # changes the residual, so the continuation computes its own at the start anyway
     assert after_first["jacobian"] < one.calls["jacobian"], (after_first, one.calls)
+
+
+def test_a_continuation_started_on_the_first_stages_jacobian_saves_jacobians_and_ends_on_the_exact_one():
+    """``jacobian0``: the first stage's last (updated) Jacobian starts the continuation as an updated one, so its
+    start is a forward and its first trial a chord step; it still ends on the exact Jacobian, at the optimum of the
+    cold continuation (within 0.1 of its standard errors), with fewer Jacobians.  A Jacobian of another shape is
+    not used (the start computes the exact one)."""
+    start = np.array([np.log(1.0), np.log(5.0), 0.0])
+    options = dict(max_iterations=60, profile=True, extend=True, broyden=True)
+    first = levenberg_marquardt(Sinusoid(), start, exact=False, step_tolerance=3.0, **options)
+    assert first.approximate_jacobian is not None and first.approximate_jacobian.shape == (T.size, 2)
+    cold_problem, warm_problem = Sinusoid(), Sinusoid()
+    cold = levenberg_marquardt(cold_problem, first.x, **options)
+    warm = levenberg_marquardt(warm_problem, first.x, jacobian0=first.approximate_jacobian, **options)
+    assert warm.history[0]["forward"] == 1 and warm.history[0]["jacobian"] == 0  # the start is a forward
+    assert warm.converged and warm.criterion == "standard-errors" and warm.step_se <= 0.1
+    assert np.allclose(warm.jacobian, warm_problem.full_jacobian(warm.x))  # the end is exact
+    s2 = cold.loss / (T.size - 3)
+    se = np.sqrt(s2 * np.diag(np.linalg.inv(cold.jacobian.T @ cold.jacobian)))
+    assert np.all(np.abs(warm.x - cold.x) <= 0.1 * se), (warm.x - cold.x) / se
+    assert warm_problem.calls["jacobian"] < cold_problem.calls["jacobian"], (warm_problem.calls, cold_problem.calls)
+    wrong = Sinusoid()
+    other = levenberg_marquardt(wrong, first.x, jacobian0=np.ones((5, 2)), **options)
+    assert other.history[0]["jacobian"] == 1 and np.allclose(other.x, cold.x)

@@ -64,3 +64,47 @@ def test_least_squares_on_rounded_values_is_biased_and_the_expected_value_fit_is
     plain, modelled = np.array(plain), np.array(modelled)
     assert abs(plain.mean()) > 2.0 * plain.std() and np.all(plain > 0), (plain.mean(), plain.std())
     assert abs(modelled.mean()) < 3.0 * modelled.std() / np.sqrt(modelled.size), (modelled.mean(), modelled.std())
+
+
+def test_rounding_slopes_scale_the_unrounded_residuals_derivative_into_the_rounded_ones():
+    """``fpvjax.calibrate._rounding.rounding_slopes``: per residual row, d E[y | x] / d x at the predictions (1 where
+    nothing is rounded).  Checked on a calibration problem's own residual without a solve: along any change of the
+    simulated channels, the rounded residual's derivative equals the slopes times the unrounded one's, row by row
+    (the layout of loss kinds, streams, runs, channels and samples included)."""
+    from fpvjax.calibrate import CalibrationProblem
+    from fpvjax.calibrate._residuals import predictions, residual_group
+    from fpvjax.calibrate._rounding import model_rounding, rounding_slopes
+    from fpvjax.io import Run
+
+    rng = np.random.default_rng(4)
+    t_motion, t_tension = np.arange(0.0, 3.0, 1 / 120), np.arange(0.0, 3.0, 1 / 50)
+    signals = {"body1_surge": lambda t: 0.01 * np.sin(4.0 * t), "rope1_tension": lambda t: 0.02 + 4 * Q * np.sin(4.0 * t + 1),
+               "rope2_tension": lambda t: 0.03 + 3 * Q * np.cos(4.0 * t)}
+    channels = {}
+    for name, f in signals.items():
+        t = t_motion if name.startswith("body") else t_tension
+        x = f(t) + (0.2 * Q if name.startswith("rope") else 1e-4) * rng.standard_normal(t.size)
+        channels[name] = (t, Q * np.round(x / Q) if name.startswith("rope") else x)
+    run = Run(channels, {"case": "WR3", "kind": "regular", "wave_height": 0.0624, "wave_period": 1.0})
+    problem = CalibrationProblem(run, ["damping.quadratic.surge"], channels=list(signals), loss={"time": 1.0, "statistics": 0.5})
+    group = problem.groups[0]
+    grid = np.arange(group.runs.grid_n[0] if np.ndim(group.runs.grid_n) else group.runs.grid_n) * group.runs.grid_dt
+    grid = np.asarray(grid).ravel()
+    sim = jnp.asarray(np.stack([signals[c](grid) for c in group.channels])[None])
+    taus = jnp.zeros(1)
+    pred = predictions(sim, taus, group)
+    as_dict = {problem.labels[0]: {group.channels[c]: (None, np.asarray(pred[s][0, ci])) for s, idx in enumerate(group.streams)
+                                   for ci, c in enumerate(idx)}}
+    before = problem.groups[0]
+    found = model_rounding(problem, as_dict)
+    assert sorted(f["channel"] for f in found if f["modelled"]) == ["rope1_tension", "rope2_tension"]
+    after = problem.groups[0]
+    slopes = rounding_slopes(problem, as_dict)
+    direction = jnp.asarray(rng.standard_normal(sim.shape))
+    d0 = np.asarray(jax.jvp(lambda x: residual_group(x, taus, before)[0], (sim,), (direction,))[1])
+    d1 = np.asarray(jax.jvp(lambda x: residual_group(x, taus, after)[0], (sim,), (direction,))[1])
+    assert slopes.shape == d0.shape
+    rounded = slopes != 1.0
+    assert rounded.sum() > 0 and slopes.min() >= 0.0
+    assert np.allclose(d1, slopes * d0, rtol=1e-9, atol=1e-12 * np.abs(d0).max())
+    assert not np.allclose(d1, d0, rtol=1e-3)  # the rounding does change the slope (the check is not vacuous)

@@ -10,7 +10,13 @@
 """
 
 from ._calibrate import calibrate as calibrate
-from ._problem import CALIBRATION_SETTINGS as CALIBRATION_SETTINGS, LOSSES as LOSSES, CalibrationProblem as CalibrationProblem
+from ._problem import (
+    CALIBRATION_SETTINGS as CALIBRATION_SETTINGS,
+    LOSSES as LOSSES,
+    SMOOTH_LOAD_SETTINGS as SMOOTH_LOAD_SETTINGS,
+    CalibrationProblem as CalibrationProblem,
+    calibration_settings as calibration_settings,
+)
 from ._optimise import METHODS as METHODS
 from ._result import CalibrationResult as CalibrationResult
 from ._synth import (

@@ -14,7 +14,7 @@ from ._noise import uncertainty_report
 from ._problem import CalibrationProblem
 from ._restart import far_above_the_floor, restart_allowed, statistics_restart
 from ._result import CalibrationResult
-from ._rounding import model_rounding, quantised_channels
+from ._rounding import model_rounding, quantised_channels, rounding_slopes
 from ..fit import CalibrationError, covariance
 
 LOG = logging.getLogger("fpvjax.calibrate")
@@ -62,7 +62,9 @@ def calibrate(runs, fit, *, method: str = "lm", progress: bool = False, measure_
         grid_rate: simulation output rate [Hz] interpolated onto the measured times (default 400).
         max_time_offset: simulated margin beyond the record [s] (default 0.1).
         max_frequency: top of the spectral loss's band [Hz] (default 5).
-        settings: :class:`fpvjax.sim.SolverSettings` (default ``CALIBRATION_SETTINGS``: Tsit5 at rtol 1e-9, atol 1e-12).
+        settings: :class:`fpvjax.sim.SolverSettings` (default :func:`calibration_settings`: at rtol 1e-9, atol 1e-12,
+            Dopri8 where every run's wave is regular or absent, else Tsit5).
+        max_steps: the solver's step budget (default: that of the settings).
 
     Optimiser options: ``max_iterations`` (all methods); ``step_tolerance`` (the convergence threshold on
     the Gauss-Newton step in standard errors, default 0.1), ``stall_steps``, ``max_rejections``, ``max_step``,
@@ -129,13 +131,21 @@ def _second_stage(problem, method, outcome, options, progress, rounding):
     channels is coarser than their noise, else on the exact criterion and Jacobian."""
     left = options.get("max_iterations", math.inf) - outcome.iterations  # one iteration budget for both stages
     more = {**options, "max_iterations": int(max(left, 0))} if "max_iterations" in options else options
+    jacobian0 = outcome.approximate_jacobian if method == "lm" and options.get("broyden", True) else None
     if rounding and outcome.predictions and not problem.rounding and left >= 1:
         found = [f for f in model_rounding(problem, outcome.predictions) if f["modelled"]]
+        if found and jacobian0 is not None:
+            jacobian0 = rounding_slopes(problem, outcome.predictions)[:, None] * jacobian0
         if found:
             LOG.info("%d channel(s) recorded in steps coarser than their noise (e.g. %s: steps of %.3g, noise %.2f "
                      "steps): fitting on against their expected recorded values", len(found), found[0]["channel"],
                      found[0]["step"], found[0]["relative_noise"])
-    # with the rounding modelled, or none to model after all (or no iterations left): finish on the exact criterion
+    # with the rounding modelled, or none to model after all (or no iterations left): finish on the exact criterion.
+    # The first fit's last Jacobian (exact or updated), its rows scaled by the rounding's slopes, starts the second
+    # as an updated one: chord steps and their Broyden updates correct it, a failed chord trial refreshes it, and
+    # the optimum gets its exact Jacobian as always.
+    if jacobian0 is not None:
+        more = {**more, "jacobian0": jacobian0}
     return _joined(outcome, optimise(problem, method, outcome.x, progress=progress, **more))
 
 

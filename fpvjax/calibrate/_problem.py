@@ -11,6 +11,7 @@ gradient counted at its measured cost in forward simulations.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 
@@ -19,7 +20,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ..model import DEFAULT_MOORING, ParameterError
+from ..model import DEFAULT_MOORING, HarmonicLoad, ParameterError
 from ..sim import SolverSettings
 from ._data import LOG, as_runs, prepare_run
 from ._evaluations import AheadOfTime, Counters
@@ -32,6 +33,20 @@ LOSSES = ("time", "spectral", "statistics")
 #: errors apart that trap the fit (the simulator's default rtol 1e-6 does that on 30 s records;
 #: docs/calibration-uncertainty.md, "Solver precision").
 CALIBRATION_SETTINGS = SolverSettings(rtol=1e-9, atol=1e-12)
+#: The same tolerances with Dopri8, for runs whose every wave load is analytic in time (regular waves, decays): an
+#: eighth-order method pays where the vector field is smooth.  On the 30 s WR3 run its error is a sixth of
+#: Tsit5's at these tolerances and a forward costs 0.6x (WR10 with snatching ropes: 0.5x); a sampled wave load
+#: (irregular or measured) is only twice differentiable between its samples, which caps the order, and there
+#: Tsit5 is 1.7x cheaper (WIRR2; docs/calibration-uncertainty.md, "Solver precision").
+SMOOTH_LOAD_SETTINGS = SolverSettings(solver="dopri8", rtol=1e-9, atol=1e-12)
+
+
+def calibration_settings(loads, max_steps: int | None = None) -> SolverSettings:
+    """The calibration's default solver settings for runs with these wave loads (None: no wave):
+    :data:`SMOOTH_LOAD_SETTINGS` when every one is harmonic, else :data:`CALIBRATION_SETTINGS`."""
+    smooth = all(load is None or isinstance(load, HarmonicLoad) for load in loads)
+    base = SMOOTH_LOAD_SETTINGS if smooth else CALIBRATION_SETTINGS
+    return base if max_steps is None else dataclasses.replace(base, max_steps=int(max_steps))
 
 
 @eqx.filter_jit
@@ -89,7 +104,7 @@ class CalibrationProblem:
     def __init__(self, runs, fit, *, array=None, model=None, db=None, params=None, initial=None, bounds=None, transforms=None,
                  scales=None, channels=None, weights=None, loss="time", t_start=None, t_end=None, fit_time_offset=True,
                  waves=None, cases_file=None, mooring=DEFAULT_MOORING, grid_rate=DEFAULT_GRID_RATE, max_time_offset=0.1,
-                 max_frequency=5.0, settings: SolverSettings | None = None):
+                 max_frequency=5.0, settings: SolverSettings | None = None, max_steps: int | None = None):
         from ..array import default_array
         from ..hydro import load_database
         from ..sim import case_model
@@ -126,16 +141,18 @@ class CalibrationProblem:
         self.fit_time_offset = bool(fit_time_offset) and max_time_offset > 0
         self.max_time_offset = float(max_time_offset)
         self.labels = [p.label for p in self.preps]
-        self.settings = settings or CALIBRATION_SETTINGS
         self.grid_rate = float(grid_rate)
         self.max_frequency = float(max_frequency)
         if db is None and any(p.wave is not None for p in self.preps):
             db = load_database(array)
         self._total_weight = sum(p.weight[c] for p in self.preps for c in p.channels)
         self._all_channels = sorted({c for p in self.preps for c in p.channels})
+        loads = [wave_load(p.wave, db, duration=p.duration + 1.0) if p.wave is not None else None for p in self.preps]
+        if settings is not None and max_steps is not None:
+            settings = dataclasses.replace(settings, max_steps=int(max_steps))
+        self.settings = settings or calibration_settings(loads, max_steps)
         buckets: dict = {}
-        for k, prep in enumerate(self.preps):
-            load = wave_load(prep.wave, db, duration=prep.duration + 1.0) if prep.wave is not None else None
+        for k, (prep, load) in enumerate(zip(self.preps, loads)):
             buckets.setdefault(_signature(prep, load), []).append((k, prep, load))
         self.groups, self.group_runs, self.blocks = [], [], []
         for members in buckets.values():

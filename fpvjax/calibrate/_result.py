@@ -122,6 +122,8 @@ class CalibrationResult:
             "bootstrap": self.bootstrap,
             "restart": self.restart,
             "method": self.method,
+            "solver": None if self.problem is None else {"name": self.problem.settings.solver_name,
+                                                         "rtol": self.problem.settings.rtol, "atol": self.problem.settings.atol},
             "condition_number": _num(self.condition_number),
             "warnings": list(self.warnings),
             "wall_s": _num(self.wall_s),

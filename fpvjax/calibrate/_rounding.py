@@ -10,7 +10,7 @@ import equinox as eqx
 import jax.numpy as jnp
 import numpy as np
 
-from ..fit._rounding import DITHERED, rounding_noise
+from ..fit._rounding import DITHERED, expected_rounding, rounding_noise
 from ._noise import quantisation_step
 
 
@@ -62,3 +62,33 @@ def model_rounding(problem, predictions: dict) -> list[dict]:
         problem.groups[gi] = eqx.tree_at(lambda g: g.runs, group, runs_new)
     problem.rounding = found
     return found
+
+
+def rounding_slopes(problem, predictions: dict) -> np.ndarray:
+    """Per residual row of ``problem``, the slope of what its residual compares with respect to the model value there:
+    :math:`\\partial E[y \\mid x] / \\partial x` at the ``predictions`` ({run: {channel: (t, x)}}) on a time-loss row of
+    a channel whose rounding is modelled, 1 on every other row.  A Jacobian of the residuals without the rounding,
+    its rows scaled by these, is the Jacobian with it (to first order: the offsets' projection aside)."""
+    import jax
+
+    parts = []
+    for group, runs in zip(problem.groups, problem.group_runs):
+        for kind, _ in group.losses:
+            for s, idx in enumerate(group.streams):
+                if kind != "time":
+                    width = group.spec_cfg[s][2] if kind == "spectral" else 2
+                    parts.append(np.ones(len(runs) * len(idx) * width))
+                    continue
+                step, noise = np.asarray(group.runs.round_step[s]), np.asarray(group.runs.round_noise[s])
+                rows = np.ones((len(runs), len(idx), group.runs.t[s].shape[-1]))
+                for j, k in enumerate(runs):
+                    for ci, c in enumerate(idx):
+                        name = group.channels[c]
+                        if step[j, ci, 0] > 0 and noise[j, ci, 0] < DITHERED and name in predictions.get(problem.labels[k], {}):
+                            x = jnp.asarray(predictions[problem.labels[k]][name][1])[None, :]
+                            _, dx = jax.jvp(lambda v, j=j, ci=ci: expected_rounding(v, jnp.asarray(step[j, ci])[None],
+                                                                                    jnp.asarray(noise[j, ci])[None]),
+                                            (x,), (jnp.ones_like(x),))
+                            rows[j, ci] = np.asarray(dx)[0]
+                parts.append(rows.ravel())
+    return np.concatenate(parts)

@@ -35,7 +35,7 @@ def register(sub):
     p.add_argument("--array", help="array definition TOML (default: the reference 3x2)")
     p.add_argument("--cases", help="TOML file with extra [[case]] definitions")
     p.add_argument("--mooring", choices=MOORING_MODELS, default=DEFAULT_MOORING)
-    add_solver_arguments(p)
+    add_solver_arguments(p, default="dopri8 for regular waves and decays, tsit5 for irregular and measured waves")
     p.add_argument("--report", metavar="DIR", help="write calibration.json and plots (overlays, loss history) into DIR")
     p.add_argument("--json", action="store_true")
     add_wave_loads_argument(p, supported=False)
@@ -100,11 +100,13 @@ def run(args):
     if args.step_tolerance is not None:
         options["step_tolerance"] = args.step_tolerance
     channels = [c.strip() for c in args.channels.split(",") if c.strip()] if args.channels else None
+    settings = solver_settings(args, args.mooring, base=CALIBRATION_SETTINGS)  # checks the flags
     result = calibrate(paths, args.fit, method=args.method, progress=not args.json, model=model, db=db, params=fixed,
                        initial=initial, bounds=bounds, channels=channels, weights=_weights(args.weight), loss=args.loss,
                        t_start=args.t_start, fit_time_offset=not args.no_time_offset, cases_file=args.cases,
                        rounding=not args.no_rounding_model,
-                       settings=solver_settings(args, args.mooring, base=CALIBRATION_SETTINGS), **options)
+                       settings=settings if args.solver else None,
+                       max_steps=args.solver_max_steps, **options)
     out = result.to_dict()
     if report is not None:
         written = write_report(result, report)

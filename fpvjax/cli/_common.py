@@ -91,13 +91,14 @@ def wave_load_elements_from(args, array) -> tuple:
     return wave_load_elements(array, setting)
 
 
-def add_solver_arguments(p, *, max_steps_flag: str = "--max-steps"):
+def add_solver_arguments(p, *, max_steps_flag: str = "--max-steps", default: str = "tsit5"):
     """--solver and the step budget (``max_steps_flag``; discover's own --max-steps counts effects, so it
-    passes ``--solver-max-steps``): one definition for every command that runs simulations."""
+    passes ``--solver-max-steps``): one definition for every command that runs simulations; ``default``
+    says in the help which integrator the command uses without the flag."""
     from ..sim._simulate import SOLVERS
 
     p.add_argument("--solver", choices=SOLVERS, default=None,
-                   help="time integrator (default tsit5); rosw is the linearly implicit Rosenbrock-W method for "
+                   help=f"time integrator (default {default}); rosw is the linearly implicit Rosenbrock-W method for "
                         "stiff ropes and lines")
     p.add_argument(max_steps_flag, dest="solver_max_steps", type=int, default=None, metavar="N",
                    help="solver step budget (default 2000 per simulated second at rtol 1e-6, more for tighter "

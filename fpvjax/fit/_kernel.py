@@ -117,10 +117,11 @@ def predict(sim, tau, kernel: RunKernel) -> tuple:
                  for s, idx in enumerate(kernel.streams))
 
 
-def stream_residuals(pred, kernel: RunKernel) -> tuple:
+def stream_residuals(pred, kernel: RunKernel, rounding: bool = True) -> tuple:
     """The weighted time residuals :math:`a (\\hat x - y)` per stream (C_s, n_s) of predictions ``pred``; a rounded
-    channel compares its expected recorded value (:func:`~._rounding.expected_rounding`) instead of :math:`\\hat x`."""
-    if kernel.round_step is None:
+    channel compares its expected recorded value (:func:`~._rounding.expected_rounding`) instead of :math:`\\hat x`
+    (``rounding=False``: every channel its model value)."""
+    if kernel.round_step is None or not rounding:
         return tuple(kernel.a[s] * (pred[s] - kernel.y[s]) for s in range(len(kernel.streams)))
     return tuple(kernel.a[s] * (recorded(pred[s], kernel.round_step[s], kernel.round_noise[s]) - kernel.y[s])
                  for s in range(len(kernel.streams)))
@@ -129,15 +130,15 @@ def stream_residuals(pred, kernel: RunKernel) -> tuple:
 def recorded(x, step, s):
     """The value a sensor records for the model value ``x`` (C, n): the expected rounding where ``step`` (C, 1) says a
     channel is rounded coarser than its noise, ``x`` itself otherwise.  A stream with no such channel skips the
-    rounding's normal integrals under ``lax.cond``: evaluated at every point of the offset search's grid, they are
-    most of its cost."""
+    rounding's normal integrals under ``lax.cond``."""
     on = jnp.any((step > 0) & (s < DITHERED))
     return jax.lax.cond(on, lambda: expected_rounding(x, step, s), lambda: x)
 
 
-def residual(sim, tau, kernel: RunKernel):
-    """The run's time residual vector (stream by stream, channel by channel, in time order)."""
-    return jnp.concatenate([x.ravel() for x in stream_residuals(predict(sim, tau, kernel), kernel)])
+def residual(sim, tau, kernel: RunKernel, rounding: bool = True):
+    """The run's time residual vector (stream by stream, channel by channel, in time order); ``rounding`` as in
+    :func:`stream_residuals`."""
+    return jnp.concatenate([x.ravel() for x in stream_residuals(predict(sim, tau, kernel), kernel, rounding)])
 
 
 def best_offset(sim, kernel: RunKernel, center, span: float, n_grid: int, steps: int = 4):
@@ -145,13 +146,16 @@ def best_offset(sim, kernel: RunKernel, center, span: float, n_grid: int, steps:
 
     A grid search (``n_grid`` points) finds the basin - the misfit is multimodal in the
     offset (the rope tensions ring at ~15 Hz) - and ``steps`` Gauss-Newton steps on the
-    interpolation alone (each at most one grid spacing) polish it; no simulation is repeated.
+    interpolation alone (each at most one grid spacing) polish it; no simulation is repeated.  The grid compares
+    the model values themselves: a channel's rounding (:func:`recorded`) moves the misfit by far less than a basin's
+    depth, and its normal integrals at every grid point would cost more than the interpolation; the polish is on
+    the full residual.
     """
     sim = jax.lax.stop_gradient(sim)
     grid = center + jnp.linspace(-span, span, n_grid)
     # One grid point after another (lax.map): vmapped, the interpolation's gathers for every point at once run
     # several times slower on a CPU than the loop.
-    misfit = jax.lax.map(lambda d: jnp.sum(residual(sim, d, kernel) ** 2), grid)
+    misfit = jax.lax.map(lambda d: jnp.sum(residual(sim, d, kernel, rounding=False) ** 2), grid)
     tau = grid[jnp.argmin(misfit)]
     h = 2.0 * span / max(n_grid - 1, 1)
     for _ in range(steps):

@@ -104,6 +104,9 @@ class Outcome:
     step_se: float = math.nan
     relative_offset: float = math.nan
     stalls: int = 0
+    #: the projected Jacobian the optimiser held at the end (exact, or a Broyden update of an earlier one): a
+    #: continuing fit's first approximation (``jacobian0`` of :func:`levenberg_marquardt`)
+    approximate_jacobian: np.ndarray | None = None
 
 
 class Progress:
@@ -359,23 +362,33 @@ class _Run:
 
 def levenberg_marquardt(problem, x0, *, max_iterations=30, step_tolerance=0.1, gauss_newton=False, progress=False,
                         max_rejections=8, max_step=1.0, profile=False, extend=False, max_extend=4.0, broyden=False,
-                        stall_steps=3, exact=True) -> Outcome:
+                        stall_steps=3, exact=True, jacobian0=None) -> Outcome:
     """Levenberg-Marquardt (module doc) from ``x0``; ``profile``, ``extend`` and ``broyden`` switch on the accelerations.
 
     ``step_tolerance``: the convergence threshold on the Gauss-Newton step [standard errors];
     ``stall_steps``: accepted steps in a row each under half the Gauss-Newton step that count as a stall;
-    ``exact``: judge convergence, and end, on the exact Jacobian (False: a stage another fit continues, module doc).
+    ``exact``: judge convergence, and end, on the exact Jacobian (False: a stage another fit continues, module doc);
+    ``jacobian0``: an approximation of the projected Jacobian at ``x0`` (the one a staged fit ended with, module doc;
+    needs ``broyden``): the start then costs a forward, the first trial is a chord step, and the exact Jacobian
+    follows where a chord trial fails and at the optimum, as after any Broyden update.
     """
     if not (isinstance(step_tolerance, (int, float)) and step_tolerance > 0):
         raise ValueError(f"step_tolerance must be a number of standard errors > 0, got {step_tolerance!r}. "
                          "Suggested solution: the default 0.1.")
     x = np.asarray(x0, dtype=float)
     evaluate = _Evaluations(problem, x, profile)
-    x, r, jac, pred, ok = evaluate(x, True)
+    warm = jacobian0 is not None and broyden and not gauss_newton
+    x, r, jac, pred, ok = evaluate(x, not warm)
     loss = float(r @ r) if ok else math.nan
     if not (ok and math.isfinite(loss)):
         start_failed()
-    state = _State(x, r, jac, projected(jac, evaluate.p), pred, loss)
+    if warm and np.shape(jacobian0) == (r.size, evaluate.p):
+        state = _State(x, r, None, np.asarray(jacobian0, dtype=float), pred, loss, fresh=False, last_rho=1.0)
+    else:
+        if warm:  # an approximation of another shape: start on the exact Jacobian
+            x, r, jac, pred, ok = evaluate(x, True)
+            loss = float(r @ r)
+        state = _State(x, r, jac, projected(jac, evaluate.p), pred, loss)
     run = _Run(evaluate, state, gauss_newton=gauss_newton, max_step=max_step, max_rejections=max_rejections,
                extend=extend, max_extend=max_extend, broyden=broyden)
     out = Outcome(x, loss, r, jac, pred, history=[history_entry(0, loss, x, evaluate.counts)], counts=evaluate.counts,
@@ -444,4 +457,5 @@ def levenberg_marquardt(problem, x0, *, max_iterations=30, step_tolerance=0.1, g
         report = gauss_newton_report(state.jp, state.r)
     out.step_se, out.relative_offset = float(report[1]), float(report[2])
     out.x, out.loss, out.residuals, out.jacobian, out.predictions = state.x, state.loss, state.r, state.jac, state.pred
+    out.approximate_jacobian = state.jp
     return out
