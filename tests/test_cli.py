@@ -77,6 +77,7 @@ def test_simulate_wr3_json(capsys):
     code, out, _ = _run(capsys, "simulate", "--case", "WR3", "--duration", "6", "--json")
     data = json.loads(out)
     assert code == 0 and data["case"] == "WR3" and set(data["ropes"]) == {f"rope{k}" for k in range(1, 19)}
+    assert data["solver"] == "tsit5" and data["wave_loads"] == "linear"
     # heave of float 1 follows the 45 mm wave (RAO ~ 1 at T = 1.2 s): amplitude near 22.5 mm
     assert data["channels"]["body1_heave"]["amplitude"] == pytest.approx(0.0225, rel=0.1)
     # mooring lines stay near their 0.245 N pretension

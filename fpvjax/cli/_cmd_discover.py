@@ -34,7 +34,7 @@ def register(sub):
     p.add_argument("--report", metavar="DIR", help="write summary.md, result.json and plots into DIR")
     add_solver_arguments(p, max_steps_flag="--solver-max-steps")
     p.add_argument("--json", action="store_true")
-    add_wave_loads_argument(p)
+    add_wave_loads_argument(p, phase=False)
     p.set_defaults(func=run)
 
 

@@ -83,6 +83,7 @@ def run(args):
     summary = simulate_summary(cr, array)
     summary["wall_s_including_compile"] = wall
     summary["solver"] = settings.solver_name
+    summary["wave_loads"] = args.wave_loads
     summary["parameters"] = {k: float(v) for k, v in {**case.parameters(), **params}.items()}
     if out is not None:
         run_out = scale_run(cr.run, args.full_scale, density_ratio=args.density_ratio) if args.full_scale else cr.run

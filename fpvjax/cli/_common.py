@@ -70,12 +70,18 @@ def add_model_arguments(p, *, case_required: bool = True):
                    help=f"mooring line model (default {DEFAULT_MOORING}; auto = as the array definition says)")
 
 
-def add_wave_loads_argument(p, *, supported: bool = True):
-    """--wave-loads linear|nonlinear (``fpvjax.model.WAVE_LOADS``); ``supported=False`` for a command whose batched
-    kernel cannot bind the incident field yet (``nonlinear`` is then refused by :func:`wave_load_elements_from`)."""
-    p.add_argument("--wave-loads", choices=("linear", "nonlinear"), default="linear",
-                   help="wave-load model: linear (mean position, default) or nonlinear (hydrostatics and Froude-Krylov on "
-                        "the floats' instantaneous wetted surface)" + ("" if supported else "; nonlinear not available here"))
+def add_wave_loads_argument(p, *, supported: bool = True, phase: bool = True):
+    """--wave-loads linear|nonlinear|nonlinear-phase (``fpvjax.model.WAVE_LOADS``); ``supported=False`` for a command
+    whose batched kernel cannot bind the incident field yet (the nonlinear settings are then refused by
+    :func:`wave_load_elements_from`); ``phase=False`` for one that binds the field but not the diffraction
+    components (discovery's wave drives: ``nonlinear-phase`` is then not offered)."""
+    from ..model import WAVE_LOADS
+
+    p.add_argument("--wave-loads", choices=WAVE_LOADS if phase else WAVE_LOADS[:2], default="linear",
+                   help="wave-load model: linear (mean position, default), nonlinear (hydrostatics and Froude-Krylov on "
+                        "the floats' instantaneous wetted surface)" + (", or nonlinear-phase (the same with the diffraction "
+                                                                        "load at each float's instantaneous position)" if phase else "")
+                        + ("" if supported else "; nonlinear not available here"))
     p.set_defaults(wave_loads_supported=supported)
 
 

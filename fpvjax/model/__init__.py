@@ -33,6 +33,11 @@ from ._mooring_lm import (
 )
 from ._nonlinear_wave import IncidentWave as IncidentWave, incident_wave as incident_wave
 from ._nonlinear_box import BoxSurfaces as BoxSurfaces, Resolution as Resolution, box_surfaces as box_surfaces
+from ._diffraction_phase import (
+    DiffractionPhase as DiffractionPhase,
+    diffraction_components as diffraction_components,
+    diffraction_phase as diffraction_phase,
+)
 from ._nonlinear_loads import (
     WAVE_LOADS as WAVE_LOADS,
     WaveField as WaveField,

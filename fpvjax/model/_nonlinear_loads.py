@@ -39,6 +39,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from ._diffraction_phase import DiffractionPhase, bind_diffraction, diffraction_phase
 from ._excitation import HarmonicLoad, SampledLoad
 from ._forces import ForceElement, Param
 from ._nonlinear_box import (
@@ -56,8 +57,9 @@ from ._nonlinear_wave import incident_wave
 
 LOG = logging.getLogger(__name__)
 
-#: ``wave_loads`` settings: the mean-position linear model, or the nonlinear pressure model.
-WAVE_LOADS = ("linear", "nonlinear")
+#: ``wave_loads`` settings: the mean-position linear model; the nonlinear pressure model; the nonlinear pressure model
+#: with the diffraction load at the wave phase of each float's instantaneous position (:mod:`._diffraction_phase`).
+WAVE_LOADS = ("linear", "nonlinear", "nonlinear-phase")
 
 
 def _incident(drive):
@@ -161,13 +163,15 @@ def splash_drag(array, *, drag_coefficient: float = 0.0, current_speed: float = 
 
 def wave_load_elements(array, wave_loads: str = "linear") -> tuple:
     """The force elements of the ``wave_loads`` setting: none for ``"linear"``; the nonlinear pressure
-    (blend 1) for ``"nonlinear"`` (the splash-zone drag is a library effect, ``splash_drag``: its
-    coefficient is a model parameter to calibrate or discover, not a default)."""
+    (blend 1) for ``"nonlinear"``, and with it the diffraction at the floats' instantaneous phase
+    (:class:`~._diffraction_phase.DiffractionPhase`, unbound until :func:`bind_wave_field`) for
+    ``"nonlinear-phase"`` (the splash-zone drag is a library effect, ``splash_drag``: its coefficient is a
+    model parameter to calibrate or discover, not a default)."""
     if wave_loads not in WAVE_LOADS:
         raise ValueError(f"wave_loads = {wave_loads!r} is unknown. Suggested solution: use one of {WAVE_LOADS}.")
     if wave_loads == "linear":
         return ()
-    return (nonlinear_pressure(array),)
+    return (nonlinear_pressure(array),) + ((diffraction_phase(),) if wave_loads == "nonlinear-phase" else ())
 
 
 def field_extent(array, amplitude) -> tuple[float, float]:
@@ -232,8 +236,9 @@ class WaveField(eqx.Module):
 
 
 def bind_wave_field(model, wave, db, array, duration=None):
-    """``model`` with the field of ``wave`` bound into its nonlinear elements that have none bound yet
-    (calm water, ``wave=None``: unchanged)."""
+    """``model`` with the field of ``wave`` bound into its nonlinear elements that have none bound yet, and the
+    wave's diffraction components into an unbound :class:`~._diffraction_phase.DiffractionPhase` (calm water,
+    ``wave=None``: unchanged)."""
     if wave is None:
         return model
     field = None
@@ -242,6 +247,8 @@ def bind_wave_field(model, wave, db, array, duration=None):
             if field is None:
                 field = WaveField(*incident_components(wave, db, array, duration=duration))
             model = eqx.tree_at(lambda m, k_=k: m.forces[k_].drive, model, field, is_leaf=lambda x: x is None)
+        elif isinstance(e, DiffractionPhase) and not e.bound:
+            model = eqx.tree_at(lambda m, k_=k: m.forces[k_], model, bind_diffraction(e, wave, db, array))
     return model
 
 
