@@ -4,6 +4,7 @@ Usage::
 
     python benchmarks/nonlinear_waves.py cost [--duration 60] [--pairs 2] [--irregular-duration 60]
     python benchmarks/nonlinear_waves.py reference [--regular-duration 16] [--irregular-duration 20] [--cases WR1,WR10]
+                                                   [--wave-loads linear,nonlinear,nonlinear-phase]
     python benchmarks/nonlinear_waves.py doc      # the docs tables from the JSON files
 
 ``cost``: the moored 3x2 array (quasi-static mooring, the case's reference damping) in WR3 and in
@@ -137,6 +138,8 @@ def table(ref: dict) -> str:
             "| --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
     for name, c in ref["cases"].items():
         for wl in ref["wave_loads"]:
+            if wl not in c:  # a model run on some cases only (``--wave-loads``)
+                continue
             r = c[wl]
             heave = r["heave_amplitude_m"] if r["heave_amplitude_m"] is not None else None
             rows.append(f"| {name} | {wl} | {_fmt(r['surge_mean_m'], 1e3)} | {_fmt(r['surge_max_m'], 1e3)} / "
@@ -175,13 +178,13 @@ def write_doc_table(text_block: str, marker: str = "table") -> None:
         DOC.write_text(head + start + "\n" + text_block + end + tail)
 
 
-def reference(regular_duration: float, irregular_duration: float, cases) -> dict:
+def reference(regular_duration: float, irregular_duration: float, cases, wave_loads=("linear", "nonlinear")) -> dict:
     from fpvjax.cases import load_case
     from fpvjax.study import wave_load_comparison
 
     durations = {n: regular_duration if load_case(n).kind == "regular" else irregular_duration for n in cases}
     t0 = time.perf_counter()
-    ref = wave_load_comparison(tuple(cases), durations=durations)
+    ref = wave_load_comparison(tuple(cases), durations=durations, wave_loads=tuple(wave_loads))
     ref["wall_s"] = time.perf_counter() - t0
     return ref
 
@@ -197,6 +200,8 @@ def main(argv=None):
     r.add_argument("--regular-duration", type=float, default=16.0)
     r.add_argument("--irregular-duration", type=float, default=20.0)
     r.add_argument("--cases", default=",".join([f"WR{i}" for i in range(1, 11)] + ["WIRR1", "WIRR2", "WIRR3"]))
+    r.add_argument("--wave-loads", default="linear,nonlinear",
+                   help="comma-separated models (fpvjax.model.WAVE_LOADS), merged into the file case by case")
     sub.add_parser("doc", help="regenerate the tables of docs/nonlinear-waves.md from the JSON files")
     args = p.parse_args(argv)
     RESULTS.mkdir(exist_ok=True)
@@ -212,11 +217,14 @@ def main(argv=None):
     else:
         cases = [s.strip() for s in args.cases.split(",") if s.strip()]
         path = RESULTS / "nonlinear_reference.json"
-        ref = reference(args.regular_duration, args.irregular_duration, cases)
-        if path.exists():  # merge: cases run separately land in one file
+        models = [s.strip() for s in args.wave_loads.split(",") if s.strip()]
+        ref = reference(args.regular_duration, args.irregular_duration, cases, models)
+        if path.exists():  # merge: cases and models run separately land in one file
             old = json.loads(path.read_text())
-            old["cases"].update(ref["cases"])
-            ref = {**old, "wall_s": old.get("wall_s", 0.0) + ref["wall_s"]}
+            for name, entry in ref["cases"].items():
+                old["cases"].setdefault(name, {}).update(entry)
+            order = list(old.get("wave_loads", [])) + [m for m in models if m not in old.get("wave_loads", [])]
+            ref = {**old, "wave_loads": order, "wall_s": old.get("wall_s", 0.0) + ref["wall_s"]}
         path.write_text(json.dumps(ref, indent=1))
         write_doc_table(table(ref))
         print(table(ref))

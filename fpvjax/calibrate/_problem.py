@@ -35,9 +35,9 @@ LOSSES = ("time", "spectral", "statistics")
 CALIBRATION_SETTINGS = SolverSettings(rtol=1e-9, atol=1e-12)
 #: The same tolerances with Dopri8, for runs whose every wave load is analytic in time (regular waves, decays): an
 #: eighth-order method pays where the vector field is smooth.  On the 30 s WR3 run its error is a sixth of
-#: Tsit5's at these tolerances and a forward costs 0.6x (WR10 with snatching ropes: 0.5x); a sampled wave load
+#: Tsit5's at these tolerances and a forward costs 0.6-0.7x (WR10 with snatching ropes: 0.5x); a sampled wave load
 #: (irregular or measured) is only twice differentiable between its samples, which caps the order, and there
-#: Tsit5 is 1.7x cheaper (WIRR2; docs/calibration-uncertainty.md, "Solver precision").
+#: Tsit5 costs about half (WIRR2; ``benchmarks/calibration.py --solvers``, docs/calibration-uncertainty.md).
 SMOOTH_LOAD_SETTINGS = SolverSettings(solver="dopri8", rtol=1e-9, atol=1e-12)
 
 

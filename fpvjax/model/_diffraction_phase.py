@@ -83,20 +83,10 @@ def diffraction_components(wave, db, array):
     irregular wave: the database's excitation minus the box quadrature's mean-surface Froude-Krylov load, times
     each component's complex amplitude (module doc)."""
     from ..hydro import wavenumber
-    from ..waves import IrregularWave, RegularWave, irregular_components
     from ._nonlinear_box import box_surfaces, linear_froude_krylov
+    from ._nonlinear_wave import wave_components
 
-    if isinstance(wave, RegularWave):
-        omega = np.array([2 * np.pi / wave.period])
-        amp = np.array([0.5 * wave.height * np.exp(1j * wave.phase)])
-        duration = 3.0 * wave.period if wave.ramp_duration is None else wave.ramp_duration
-    elif isinstance(wave, IrregularWave):
-        omega, amp, _ = irregular_components(wave, db)
-        duration = 2.0 * wave.tp if wave.ramp_duration is None else wave.ramp_duration
-    else:
-        raise TypeError(f"the diffraction at the floats' instantaneous phase needs a RegularWave or an IrregularWave, got "
-                        f"{type(wave).__name__}. Suggested solution: describe a measured record as an IrregularWave, or "
-                        "use wave_loads='nonlinear'.")
+    omega, amp, duration = wave_components(wave, db, "the diffraction at the floats' instantaneous phase")
     env = array.environment
     k = np.asarray(wavenumber(omega, db.water_depth, env.g), dtype=float)
     beta = np.radians(wave.heading_deg)

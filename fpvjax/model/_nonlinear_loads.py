@@ -53,7 +53,7 @@ from ._nonlinear_box import (
     wet_points_and_field,
     wetting,
 )
-from ._nonlinear_wave import incident_wave
+from ._nonlinear_wave import incident_wave, wave_components
 
 LOG = logging.getLogger(__name__)
 
@@ -194,20 +194,11 @@ def incident_components(wave, db, array, *, stretching: str = "wheeler", duratio
     The load is a :class:`HarmonicLoad` (regular) or a :class:`SampledLoad` on the irregular load's
     grid; both under the first-order load's ramp.
     """
-    from ..waves import IrregularWave, RegularWave, irregular_components
+    from ..waves import RegularWave
     from ._excitation import ramp as ramp_fn
 
     env = array.environment
-    if isinstance(wave, RegularWave):
-        omega = np.array([2 * np.pi / wave.period])
-        amp = np.array([0.5 * wave.height * np.exp(1j * wave.phase)])
-        ramp = 3.0 * wave.period if wave.ramp_duration is None else wave.ramp_duration
-    elif isinstance(wave, IrregularWave):
-        omega, amp, _ = irregular_components(wave, db)
-        ramp = 2.0 * wave.tp if wave.ramp_duration is None else wave.ramp_duration
-    else:
-        raise TypeError(f"nonlinear wave loads need a RegularWave or an IrregularWave, got {type(wave).__name__}. "
-                        "Suggested solution: describe a measured record as an IrregularWave, or use wave_loads='linear'.")
+    omega, amp, ramp = wave_components(wave, db)
     radius, depth = field_extent(array, amp)
     inc = incident_wave(omega, amp, heading_deg=wave.heading_deg, water_depth=db.water_depth, g=env.g,
                         ramp_duration=ramp, stretching=stretching, radius=radius, depth=depth)

@@ -163,3 +163,20 @@ def incident_wave(omega, amplitude, *, heading_deg: float, water_depth: float, g
                         amplitude_re=f64(amplitude.real), amplitude_im=f64(amplitude.imag),
                         direction=f64([np.cos(beta), np.sin(beta)]), water_depth=f64(water_depth),
                         ramp_duration=f64(ramp_duration), stretching=stretching, expansion=expansion)
+
+
+def wave_components(wave, db, needs: str = "nonlinear wave loads"):
+    """(omega (nc,), complex amplitudes at the origin (nc,), start-up ramp duration [s]) of a regular or irregular
+    wave, as the first-order load builds them; ``needs`` names the caller in the error for any other wave."""
+    from ..waves import IrregularWave, RegularWave, irregular_components
+
+    if isinstance(wave, RegularWave):
+        omega = np.array([2 * np.pi / wave.period])
+        amp = np.array([0.5 * wave.height * np.exp(1j * wave.phase)])
+        return omega, amp, 3.0 * wave.period if wave.ramp_duration is None else wave.ramp_duration
+    if isinstance(wave, IrregularWave):
+        omega, amp, _ = irregular_components(wave, db)
+        return omega, amp, 2.0 * wave.tp if wave.ramp_duration is None else wave.ramp_duration
+    raise TypeError(f"{needs} need a RegularWave or an IrregularWave, got {type(wave).__name__}. Suggested solution: "
+                    "describe a measured record as an IrregularWave, or use wave_loads='linear'.")
+
