@@ -46,6 +46,13 @@ The problems
    newcomer's), the second reads the compiled programs back (every later calibration of runs of
    that shape).
 
+5. **The calibration's integrator** (``--solvers``, merged under ``solvers``): one forward of the calibration
+   problem at the default start, for the 30 s WR3 run, the WR10 snatching run, the WIRR2 run (20 s each) and
+   a 3 s WR3 run with lumped-mass lines, with Tsit5 and Dopri8 at the calibration's rtol 1e-9: wall time
+   (best of two after the compile) and the residual's relative error against Dopri8 at rtol 1e-11 (on the
+   lumped-mass lines that reference exceeds its step budget, and a 1e6 budget ran for over 8 minutes): the
+   measurements behind :func:`fpvjax.calibrate.calibration_settings`.
+
 Prints a table and writes ``benchmarks/results/calibration.json`` (``--quick``:
 ``/tmp/calibration_quick.json``).  Load averages are recorded (the CPU may be shared).
 """
@@ -252,7 +259,7 @@ def bench_long(names, log) -> dict:
                             "loss_final": result.loss_final, "converged": result.converged, "stop_reason": result.stop_reason,
                             "criterion": getattr(result, "criterion", None), "step_se": getattr(result, "step_se", None),
                             "parameters": result.parameters, "std_errors": result.std_errors,
-                            "restart": result.restart}
+                            "restart": getattr(result, "restart", None)}
             log(f"  {name} {label}: {entry[label]['wall_s']:.1f} s, {result.iterations} iterations, "
                 f"{result.n_simulations:.1f} simulation-equivalents, loss {result.loss_final:.8g} ({result.stop_reason})")
         d, t = entry["from_defaults"], entry["from_truth"]
@@ -324,6 +331,52 @@ def main_cli(args, log) -> int:
     return 0
 
 
+SOLVER_RUNS = {
+    "wr3-30s": {"case": "WR3", "duration": 30.0, "seed": 3, "truth": LONG["wr3-30s"]["truth"], "mooring": "quasi-static"},
+    "snatch-20s": {"case": "WR10", "duration": 20.0, "seed": 5, "truth": LONG["snatch-20s"]["truth"], "mooring": "quasi-static"},
+    "irregular-20s": {"case": "WIRR2", "duration": 20.0, "seed": 4, "truth": LONG["irregular-20s"]["truth"],
+                      "mooring": "quasi-static"},
+    "lumped-3s": {"case": "WR3", "duration": 3.0, "seed": 5, "truth": {}, "mooring": "lumped"},
+}
+
+
+def main_solvers(args, log) -> int:
+    """Problem 5 (module doc): Tsit5 and Dopri8 at the calibration's tolerances, one forward each."""
+    from fpvjax.sim import SolverSettings
+
+    out_path = args.out or ROOT / "benchmarks" / "results" / "calibration.json"
+    settings = {"reference": SolverSettings(solver="dopri8", rtol=1e-11, atol=1e-14),
+                "tsit5": SolverSettings(rtol=1e-9, atol=1e-12), "dopri8": SolverSettings(solver="dopri8", rtol=1e-9, atol=1e-12)}
+    res = json.loads(out_path.read_text()) if out_path.exists() else {}
+    runs = dict(res.get("solvers", {}).get("runs", {})) if args.cases else {}
+    for name, spec in SOLVER_RUNS.items():
+        if args.cases and name not in args.cases.split(","):
+            continue
+        run = synthesize(spec["case"], params=spec["truth"], duration=spec["duration"], seed=spec["seed"], mooring=spec["mooring"])
+        default = CalibrationProblem(run, FOUR[:2], mooring=spec["mooring"]).settings.solver_name  # calibration_settings
+        entry, ref = {"case": spec["case"], "duration_s": spec["duration"], "mooring": spec["mooring"], "default": default}, None
+        for label, st in settings.items():
+            problem = CalibrationProblem(run, FOUR[:2], settings=st, mooring=spec["mooring"])
+            problem.forward(problem.x0, count=False)  # compile
+            walls, r, ok = [], None, True
+            for _ in range(2):
+                t0 = time.perf_counter()
+                r, _, ok = problem.forward(problem.x0, count=False)
+                walls.append(time.perf_counter() - t0)
+            if label == "reference":
+                ref = r if ok else None
+                continue
+            err = float(np.linalg.norm(r - ref) / np.linalg.norm(ref)) if ok and ref is not None else math.nan
+            entry[label] = {"ok": bool(ok), "wall_s": min(walls), "relative_error": err, "loadavg": loadavg()}
+            log(f"  {name} {label}: {'ok' if ok else 'FAILED'}, {min(walls):.2f} s, relative error {err:.2e}")
+        runs[name] = entry
+    res["solvers"] = {"code": code_info(), "machine": machine(), "rtol": 1e-9, "atol": 1e-12,
+                      "reference": "dopri8 at rtol 1e-11, atol 1e-14", "runs": runs}
+    out_path.write_text(json.dumps(res, indent=1, default=float) + "\n")
+    log(f"wrote {out_path}")
+    return 0
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--quick", action="store_true", help="smoke run: two parameters, three joint cases, JSON to /tmp")
@@ -333,11 +386,15 @@ def main(argv=None) -> int:
     ap.add_argument("--repeats", type=int, default=3, help="extra timings of forward and Jacobian for the cost ratio")
     ap.add_argument("--out", type=Path, default=None)
     ap.add_argument("--long", action="store_true", help="problem 3 only (long records), merged into the JSON")
-    ap.add_argument("--cases", help=f"with --long: comma-separated cases of {sorted(LONG)} (default all)")
+    ap.add_argument("--cases", help=f"with --long: comma-separated cases of {sorted(LONG)}; with --solvers: of "
+                    f"{sorted(SOLVER_RUNS)}, merged into the entry (default all)")
     ap.add_argument("--label", default="after", help="with --long: the entry to write (after, before)")
     ap.add_argument("--root", type=Path, default=None, help="with --long: import fpvjax from this checkout")
     ap.add_argument("--cli", action="store_true", help="problem 4 only (the issue's commands, cold and warm cache)")
+    ap.add_argument("--solvers", action="store_true", help="problem 5 only (Tsit5 and Dopri8 at the calibration's rtol)")
     args = ap.parse_args(argv)
+    if args.solvers:
+        return main_solvers(args, lambda msg: print(msg, flush=True))
     if args.cli:
         return main_cli(args, lambda msg: print(msg, flush=True))
     if args.long:

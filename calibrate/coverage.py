@@ -49,6 +49,13 @@ def band(n: int, p: float) -> tuple[float, float]:
     return float(lo / n), float(hi / n)
 
 
+def _git_head() -> str | None:
+    import subprocess
+
+    done = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "HEAD"], capture_output=True, text=True)
+    return done.stdout.strip() or None
+
+
 def run_set(name: str, seeds: int, duration: float, first_seed: int = 100) -> dict:
     from fpvjax.calibrate import DEFAULT_TENSION_RESOLUTION, CalibrationProblem, calibrate, synthesize
 
@@ -69,7 +76,8 @@ def run_set(name: str, seeds: int, duration: float, first_seed: int = 100) -> di
         print(f"{name} seed {seed}: " + ", ".join(f"{k.split('.')[-2]} z={v:+.2f}" for k, v in rows[-1]["z"].items()), flush=True)
     z = [abs(v) for r in rows for v in r["z"].values() if math.isfinite(v)]
     n = len(z)
-    out = {"set": name, "cases": list(spec["cases"]), "duration_s": duration, "seeds": seeds, "fit": spec["fit"],
+    out = {"set": name, "code": _git_head(), "solver": problem.settings.solver_name,
+           "cases": list(spec["cases"]), "duration_s": duration, "seeds": seeds, "fit": spec["fit"],
            "truth": fit_truth, "trials": n, "wall_s": time.perf_counter() - t0,
            "within_1se": sum(v <= 1.0 for v in z) / n, "within_2se": sum(v <= 2.0 for v in z) / n,
            "band_1se": band(n, 0.6827), "band_2se": band(n, 0.9545),

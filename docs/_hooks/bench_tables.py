@@ -410,6 +410,8 @@ def fpv_design_derivative(results: Path) -> str:
             + _source("fpv_designs", "`design_gradient.variants`; `--design-only` reruns it"))
 
 
+from bench_tables_calibration import calibration_long_records, calibration_solvers  # noqa: E402  (uses the helpers above)
+
 TABLES = {
     "discovery_proofs": discovery_proofs,
     "calibration_coverage": calibration_coverage,
@@ -423,6 +425,8 @@ TABLES = {
     "explicit_floor": explicit_floor,
     "sweep_throughput": sweep_throughput,
     "calibration": calibration,
+    "calibration_solvers": calibration_solvers,
+    "calibration_long_records": calibration_long_records,
     "large_arrays_bem": large_arrays_bem,
     "large_arrays_time": large_arrays_time,
     "fpv_design_sizes": fpv_design_sizes,
