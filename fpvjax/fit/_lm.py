@@ -67,8 +67,9 @@ the criterion, the final step in standard errors and the relative offset.
 
 Stages: a fit that another continues on another residual (calibration's rounding stage)
 passes ``exact=False``: its convergence is judged on the current Jacobian, exact or updated,
-and it ends without refreshing it; the continuing fit computes the exact one of its own
-residual at that point anyway.
+and it ends without refreshing it (``Outcome.approximate_jacobian``).  The continuing fit may
+start from that one (``jacobian0``, with each row rescaled to its own residual by the caller):
+its start is then a forward and its first trial a chord step, and it ends on its exact Jacobian.
 """
 
 from __future__ import annotations
