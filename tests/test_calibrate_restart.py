@@ -12,7 +12,7 @@ import pytest
 from fpvjax.calibrate import _restart
 from fpvjax.calibrate._noise import channel_noises, difference_noise, noise_floor_loss, periodic_noise
 from fpvjax.fit import FitParameter
-from fpvjax.fit._lm import Outcome
+from fpvjax.fit import Outcome
 
 
 def _prep(label, sigmas, scales, weights, n=4000, seed=0):

@@ -88,8 +88,7 @@ def test_rounding_slopes_scale_the_unrounded_residuals_derivative_into_the_round
     run = Run(channels, {"case": "WR3", "kind": "regular", "wave_height": 0.0624, "wave_period": 1.0})
     problem = CalibrationProblem(run, ["damping.quadratic.surge"], channels=list(signals), loss={"time": 1.0, "statistics": 0.5})
     group = problem.groups[0]
-    grid = np.arange(group.runs.grid_n[0] if np.ndim(group.runs.grid_n) else group.runs.grid_n) * group.runs.grid_dt
-    grid = np.asarray(grid).ravel()
+    grid = np.arange(group.runs.grid_n) * group.runs.grid_dt  # the simulation's output grid (static fields)
     sim = jnp.asarray(np.stack([signals[c](grid) for c in group.channels])[None])
     taus = jnp.zeros(1)
     pred = predictions(sim, taus, group)

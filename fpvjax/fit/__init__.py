@@ -32,15 +32,8 @@ from ._kernel import (
     stack_runs as stack_runs,
     stream_residuals as stream_residuals,
 )
-from ._lm import (
-    Outcome as Outcome,
-    Progress as Progress,
-    gauss_newton_report as gauss_newton_report,
-    history_entry as history_entry,
-    levenberg_marquardt as levenberg_marquardt,
-    projected as projected,
-    start_failed as start_failed,
-)
+from ._lm import gauss_newton_report as gauss_newton_report, levenberg_marquardt as levenberg_marquardt, projected as projected
+from ._outcome import Outcome as Outcome, Progress as Progress, history_entry as history_entry, start_failed as start_failed
 from ._transforms import (
     TIME_OFFSET_SCALE as TIME_OFFSET_SCALE,
     TRANSFORMS as TRANSFORMS,
