@@ -4,8 +4,8 @@
   snatch): the fit from the model's defaults reaches a loss no higher than the fit started at the
   truth (1e-6 relative) and every parameter within one standard error of it.
 * Coverage: ``calibrate/coverage.py`` over 20 seeds of the demo's set and of issue 23's WR3 case
-  (10 s records): the fraction of truths within 1 and 2 standard errors inside the 95 % binomial
-  bands around 68.3 % and 95.4 %.
+  (10 s records), and of the WR3 case on its own 30 s record: the fraction of truths within 1 and 2
+  standard errors inside the 95 % binomial bands around 68.3 % and 95.4 %.
 
 The default suite's quick versions are in ``tests/test_calibrate.py``
 (``test_fit_from_the_start_reaches_the_fit_from_the_truth``, the covariance tests).
@@ -81,3 +81,17 @@ def test_standard_errors_cover_the_truth_over_20_seeds(tmp_path):
         assert s["trials"] >= 40
         assert s["band_1se"][0] <= s["within_1se"] <= s["band_1se"][1], s["set"]
         assert s["band_2se"][0] <= s["within_2se"] <= s["band_2se"][1], s["set"]
+
+
+@pytest.mark.slow  # about 14 minutes: 20 fits of the 30 s record
+def test_standard_errors_cover_the_truth_on_the_30_s_record_over_20_seeds(tmp_path):
+    out = tmp_path / "coverage.json"
+    res = subprocess.run([sys.executable, str(ROOT / "calibrate" / "coverage.py"), "--set", "wr3", "--seeds", "20",
+                          "--duration", "30", "--json", str(out)], capture_output=True, text=True, timeout=7200, cwd=ROOT,
+                         check=False)
+    assert res.returncode == 0, res.stderr[-3000:]
+    (s,) = json.loads(out.read_text())["sets"]
+    assert s["duration_s"] == 30.0 and s["trials"] >= 60
+    assert s["band_1se"][0] <= s["within_1se"] <= s["band_1se"][1]
+    assert s["band_2se"][0] <= s["within_2se"] <= s["band_2se"][1]
+
