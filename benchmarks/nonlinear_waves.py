@@ -136,7 +136,11 @@ def table(ref: dict) -> str:
     rows = [("| case | model | surge mean [mm] | surge max / min [mm] | surge 1st harm. [mm] | heave ampl. [mm] | "
              "line 1 mean / max [N] | line 3 mean / max [N] | diag. snatches |"),
             "| --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
-    for name, c in ref["cases"].items():
+    def order(name):  # WR1 ... WR10, then WIRR1 ... WIRR3
+        head = name.rstrip("0123456789")
+        return head != "WR", int(name[len(head):] or 0)
+
+    for name, c in sorted(ref["cases"].items(), key=lambda kv: order(kv[0])):
         for wl in ref["wave_loads"]:
             if wl not in c:  # a model run on some cases only (``--wave-loads``)
                 continue
