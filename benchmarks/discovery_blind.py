@@ -110,12 +110,17 @@ def run_scenario(name: str, seed: int, db, array, learned_steps: int) -> dict:
             learned = learned_correction(result.problem, result.fits[-1], result.heldouts[-1], steps=learned_steps,
                                          noise_floor=result.final["noise_floor"]).to_dict()
         # the strongest term that holds with one value in every training run (the run-dependent ones are not named)
-        top = next((t for t in learned["generic_terms"] if t.get("consistent", True)), None) if learned else None
+        # (of the rope term when it alone closes more of the gap than the float term)
+        terms = (learned.get("rope_terms", []) if learned.get("primary") == "ropes" else learned["generic_terms"]) \
+            if learned else []
+        top = next((t for t in terms if t.get("consistent", True)), None)
         entry.update(kind="out-of-library", expect=expect, accepted=result.effects,
                      accepted_in_range=_accepted_in_range(result),
                      learned_gap_closed=learned["gap_closed"] if learned else None,
                      learned_summary=learned["summary"] if learned else "residual white: no learned correction",
                      learned_named=learned["named"] if learned else None,
+                     learned_primary=learned.get("primary") if learned else None,
+                     learned_part_gap=learned.get("part_gap") if learned else None,
                      top_term=top and {k: top[k] for k in ("kind", "dof", "value", "words")},
                      run_dependent=[t["words"] for t in (learned or {}).get("generic_terms", [])
                                     if not t.get("consistent", True) and t["share"] >= 0.02],

@@ -2,7 +2,8 @@ r"""Hidden truths for the discovery blind suite: force elements the workflow nev
 
 Each :func:`make` entry is a :class:`fpvjax.model.ForceElement` put into a synthetic truth
 (``tests/test_discover_blind.py``, ``benchmarks/discovery_blind.py``) with the DOF and the
-kind of generic term a correct description of it names (``expect``):
+kind of generic term a correct description of it names (``expect``; DOF ``rope`` is the learned
+correction's per-rope tension term, :mod:`fpvjax.discover._learned_ropes`):
 
 * ``wind`` - a steady horizontal load of 1.5 mN per float with its pitch moment
   (a wind on the panels: force at 20 mm above the waterplane, 30 uN m);
@@ -125,11 +126,14 @@ def make(name: str, array):
     if name == "rope_lengths":
         short = np.zeros(nr)
         short[[0, 3, 5]] = 5e-5
-        return RopeLengthErrors(name="truth.rope_lengths", shortening=jnp.asarray(short)), [("surge", "constant"),
+        return RopeLengthErrors(name="truth.rope_lengths", shortening=jnp.asarray(short)), [("rope", "taut"),
+                                                                                           ("surge", "constant"),
                                                                                            ("sway", "constant"),
                                                                                            ("yaw", "constant")]
     if name == "rope_hysteresis":
-        return RopeHysteresis(name="truth.rope_hysteresis", eta=jnp.asarray(0.3)), [("surge", "tanh(v/v0)"),
+        return RopeHysteresis(name="truth.rope_hysteresis", eta=jnp.asarray(0.3)), [("rope", "T tanh(v/v0)"),
+                                                                                   ("rope", "rate"),
+                                                                                   ("surge", "tanh(v/v0)"),
                                                                                    ("surge", "v")]
     if name == "reflection":
         return Reflection(name="truth.reflection", fraction=jnp.asarray(0.2)), [("surge", "v"), ("heave", "v"),

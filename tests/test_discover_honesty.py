@@ -131,7 +131,7 @@ class _Linear:
         self.b = np.array([1.0, -2.0, 0.5])
         self.params = [self._P(1.0), self._P(0.5)]
 
-    def jacobian(self, x, k):
+    def jacobian(self, x, k, columns=None):
         return self.A @ x - self.b, self.A.copy(), None, True
 
     def derivative(self, x, i):
@@ -423,3 +423,96 @@ def test_a_learned_term_is_named_only_when_it_holds_with_one_value_in_every_trai
     single = run(60e-6, 0.5)
     out = per_run_consistency(name_force(single[0], single[1], single[2], single[3]), [single])
     assert all(t["consistent"] for t in out["generic_terms"])
+
+
+def test_the_learned_rope_tension_starts_neutral_and_acts_between_the_floats(db, array):
+    """Zero at start (loads and channels); once trained, its loads on the floats sum to zero (an internal force along
+    each rope) and the rope's tension channel carries the learned increment."""
+    import equinox as eqx
+    import jax
+
+    from fpvjax.discover._learned_ropes import learned_rope_tension
+    from fpvjax.model import assemble, quasi_static_mooring, ropes_from_array
+
+    model = assemble(array, db, forces=(ropes_from_array(array), quasi_static_mooring(array)))
+    ropes = model.element("ropes")
+    term = learned_rope_tension(len(ropes.rope_names), [1e-5, 1e-3, 1e-3])
+    model = model.with_forces(term)
+    q = jnp.zeros((6, 6)).at[3, 0].set(1e-3).at[1, 5].set(0.05)
+    v = jnp.zeros((6, 6)).at[3, 0].set(0.01)
+    f, _ = term(0.0, q, v, None, model)
+    assert float(jnp.max(jnp.abs(f))) == 0.0
+    base = ropes.outputs(0.0, q, v, None, model)
+    assert all(float(term.outputs(0.0, q, v, None, model)[k]) == float(base[k]) for k in base)
+    last = term.mlp.layers[-1]
+    trained = eqx.tree_at(lambda e: e.mlp.layers[-1].weight, term,
+                          jax.random.normal(jax.random.PRNGKey(3), last.weight.shape) * 0.5)
+    model = model.with_forces(trained)
+    f, _ = trained(0.0, q, v, None, model)
+    dt = trained.raw(0.0, q, v, model)
+    assert float(jnp.min(jnp.abs(dt))) > 1e-6  # a real increment on every rope
+    np.testing.assert_allclose(np.asarray(jnp.sum(f[:, :3], axis=0)), 0.0, atol=1e-15)  # forces cancel pairwise
+    out = trained.outputs(0.0, q, v, None, model)
+    for i, n in enumerate(ropes.rope_names):
+        assert float(out[f"{n}_tension"]) == pytest.approx(float(base[f"{n}_tension"] + dt[i]), rel=1e-12)
+
+
+def test_only_the_networks_train_not_the_reference_or_the_scales():
+    """Adam's unit-size steps on the reference equilibrium (mm) or the input scales would move them by centimetres."""
+    import equinox as eqx
+
+    from fpvjax.discover import learned_force
+    from fpvjax.discover._learned import _trainable
+    from fpvjax.discover._learned_ropes import learned_rope_tension
+
+    learned = (learned_force(6, jnp.zeros((6, 6)).at[:, 2].set(-3.57e-3)), learned_rope_tension(10, [1e-5, 1e-3, 1e-3]))
+    params, _ = eqx.partition(learned, _trainable(learned))
+    assert params[0].q_ref is None and params[0].input_scale is None and params[0].output_scale is None
+    assert params[1].input_scale is None and params[1].output_scale is None
+    n_mlp = sum(x.size for part in learned for x in jax_leaves(part.mlp))
+    assert sum(x.size for x in jax_leaves(params)) == n_mlp
+
+
+def jax_leaves(tree):
+    import equinox as eqx
+    import jax
+
+    return [x for x in jax.tree.leaves(tree) if eqx.is_inexact_array(x)]
+
+
+def test_the_rope_terms_name_a_length_error_and_a_hysteresis_and_refuse_a_term_that_changes_between_runs():
+    """Synthetic rope signals: three ropes 0.05 mm short (k delta = 9.15 mN while taut) are read back as a length
+    error; a tension up by 30 % of itself while stretching as a hysteretic damping; a rate term whose coefficient
+    changes sign between the two runs (0.01 and -0.005 N s/m) is run-dependent."""
+    from fpvjax.discover._learned_ropes import name_tension
+
+    rng = np.random.default_rng(0)
+    names = tuple(f"rope{i + 1}" for i in range(10))
+    k = np.full(10, 183.0)
+
+    def cols(n=800):
+        x = rng.normal(2e-5, 2e-5, (n, 10))
+        taut = (x > 0).astype(float)
+        rate = rng.normal(0.0, 3e-3, (n, 10))
+        tension = k * np.maximum(x, 0.0)
+        v0 = 0.1 * np.std(rate)
+        return {"taut": taut, "extension": np.maximum(x, 0.0), "rate": rate * taut,
+                "T tanh(v/v0)": tension * np.tanh(rate / v0), "constant": np.ones_like(x)}
+
+    short = np.zeros(10)
+    short[[0, 3, 5]] = 5e-5
+    runs = [(c["taut"] * k * short, c) for c in (cols(), cols())]
+    terms = name_tension(runs, k, names)
+    assert [t["kind"] for t in terms] == ["taut"] and terms[0]["consistent"]
+    np.testing.assert_allclose(terms[0]["per_rope"], k * short, atol=1e-12)
+    assert terms[0]["words"] == ("a steady extra tension while taut in rope1, rope4, rope6 of 9.15 mN on average "
+                                 "(as if shorter by 0.05 mm)")
+    runs = [(0.3 * c["T tanh(v/v0)"], c) for c in (cols(), cols())]
+    terms = name_tension(runs, k, names)
+    assert terms[0]["kind"] == "T tanh(v/v0)" and terms[0]["value"] == pytest.approx(0.3, rel=1e-9)
+    assert terms[0]["words"].endswith("in every rope: the tension up by 30 % of the rope's tension while it stretches, "
+                                      "down as much while it relaxes")
+    a, b = cols(), cols()
+    terms = name_tension([(0.01 * a["rate"], a), (-0.005 * b["rate"], b)], k, names)
+    assert terms[0]["kind"] == "rate" and terms[0]["value"] > 0 and not terms[0]["consistent"], terms[0]
+    assert terms[0]["per_run"][0] == pytest.approx(0.01) and terms[0]["per_run"][1] == pytest.approx(-0.005)

@@ -101,7 +101,26 @@ def learned_force(n_bodies: int = 6, q_ref=None, *, width: int = 16, depth: int 
 
 
 def _with_learned(u, kernel, learned, drive):
-    return realised_model(u, kernel).with_forces(eqx.tree_at(lambda e: e.drive, learned, drive, is_leaf=lambda x: x is None))
+    """The realised model with the learned terms ``(floats, ropes or None)``, the float term's wave drive bound."""
+    body, ropes = learned
+    bound = eqx.tree_at(lambda e: e.drive, body, drive, is_leaf=lambda x: x is None)
+    return realised_model(u, kernel).with_forces(bound, *(() if ropes is None else (ropes,)))
+
+
+def _silenced(part):
+    """``part`` with its last layer zero: exactly neutral, with the same structure (nothing recompiles)."""
+    return eqx.tree_at(lambda m: (m.mlp.layers[-1].weight, m.mlp.layers[-1].bias), part,
+                       (jnp.zeros_like(part.mlp.layers[-1].weight), jnp.zeros_like(part.mlp.layers[-1].bias)))
+
+
+def _learned_forces(model, grid, ys):
+    """Along the states on the grid: the float term's force (G, nb, 6) and the rope term's tension (G, nr) or None."""
+    bound = model.element("learned")  # the force as the ODE sees it, wave drive bound
+    force = jax.vmap(lambda t, q, v: bound.raw(t, q, v, model))(grid, ys.q, ys.v)
+    if not any(e.name == "learned.ropes" for e in model.forces):
+        return force, None
+    ropes = model.element("learned.ropes")
+    return force, jax.vmap(lambda t, q, v: ropes.raw(t, q, v, model))(grid, ys.q, ys.v)
 
 
 def _grid(kernel):
@@ -150,9 +169,10 @@ def _loss_and_grad(params, static, u, tau, kernel, drive, t_split, ridge, norm):
         sim, _, ys = _states(u, kernel, learned, drive)
         train, val = _split_losses(residual(sim, tau, kernel), kernel, t_split)
         model = _with_learned(u, kernel, learned, drive)
-        bound = model.element("learned")  # the force as the ODE sees it, wave drive bound
-        f = jax.vmap(lambda t, q, v: bound.raw(t, q, v, model))(_grid(kernel), ys.q, ys.v)
-        penalty = ridge * jnp.mean((f / learned.output_scale) ** 2)
+        f, dt = _learned_forces(model, _grid(kernel), ys)
+        penalty = ridge * jnp.mean((f / learned[0].output_scale) ** 2)
+        if dt is not None:
+            penalty = penalty + ridge * jnp.mean((dt / learned[1].output_scale) ** 2)
         return (train + penalty) / norm, (train, val)
 
     (value, aux), grads = eqx.filter_value_and_grad(loss, has_aux=True)(params)
@@ -160,13 +180,13 @@ def _loss_and_grad(params, static, u, tau, kernel, drive, t_split, ridge, norm):
 
 
 def _trajectory(u, kernel, learned, drive):
-    """Grid, states and the learned force (G, nb, 6) along the trained model's trajectory."""
+    """Grid, states, the learned force (G, nb, 6), the learned rope tension (G, nr) or None, and the model, along
+    the trained model's trajectory."""
     sim, _, ys = _states(u, kernel, learned, drive)
     model = _with_learned(u, kernel, learned, drive)
     grid = _grid(kernel)
-    bound = model.element("learned")
-    force = jax.vmap(lambda t, q, v: bound.raw(t, q, v, model))(grid, ys.q, ys.v)
-    return grid, ys.q, ys.v, force, model
+    force, dt = _learned_forces(model, grid, ys)
+    return grid, ys.q, ys.v, force, dt, model
 
 
 def _columns(problem, kernel_index, grid, q, v, q_ref, model):
@@ -218,17 +238,32 @@ class LearnedResult:
     generic_terms: list = field(default_factory=list)
     library_terms: dict = field(default_factory=dict)
     stopped: str = ""
+    rope_terms: list = field(default_factory=list)
+    primary: str = "floats"
+    part_gap: dict = field(default_factory=dict)
 
     def to_dict(self) -> dict:
         return {"heldout_error_before": self.heldout_error_before, "heldout_error_after": self.heldout_error_after,
                 "noise_floor": self.noise_floor, "gap_closed": self.gap_closed, "training_loss": self.training_loss,
                 "validation_loss": self.validation_loss, "library_r2": self.library_r2, "full_r2": self.full_r2,
                 "terms": self.terms, "generic_terms": self.generic_terms, "library_terms": self.library_terms,
-                "named": self.named, "summary": self.summary, "stopped": self.stopped}
+                "named": self.named, "summary": self.summary, "stopped": self.stopped, "rope_terms": self.rope_terms,
+                "primary": self.primary, "part_gap": self.part_gap}
 
 
 #: A training loss this many times the lowest so far is a diverging step (module doc).
 DIVERGED = 10.0
+
+
+def _trainable(learned):
+    """Filter spec of the learned terms: only the networks' weights and biases train. The float term's reference
+    equilibrium and both terms' input and output scales are arrays too, and Adam's unit-size steps would move them
+    by centimetres and flip their signs."""
+    spec = jax.tree.map(lambda _: False, learned)
+    for i, part in enumerate(learned):
+        if part is not None:
+            spec = eqx.tree_at(lambda s, i=i: s[i].mlp, spec, jax.tree.map(eqx.is_inexact_array, part.mlp))
+    return spec
 
 
 def _train(problem, current, learned, *, steps, learning_rate, clip, ridge, validation, patience, progress):
@@ -237,7 +272,7 @@ def _train(problem, current, learned, *, steps, learning_rate, clip, ridge, vali
     from tqdm import tqdm
 
     u = jnp.asarray(current.x[: problem.n_params])
-    params, static = eqx.partition(learned, eqx.is_inexact_array)
+    params, static = eqx.partition(learned, _trainable(learned))
     splits = {k: float(problem.kernels[k].duration) * (1.0 - validation) for k in problem.train_runs}
     make = lambda lr: optax.chain(optax.clip_by_global_norm(clip), optax.adam(lr))  # noqa: E731
     opt = make(learning_rate)
@@ -288,54 +323,110 @@ def _train(problem, current, learned, *, steps, learning_rate, clip, ridge, vali
     return eqx.combine(best_params, static), history, vhistory, stopped
 
 
+def _heldout(problem, held, u, learned):
+    """The held-out error of the model with the learned terms, each run's offset refitted (nan without held-out runs)."""
+    from ._fit import _offset_gauss_newton
+
+    total = 0.0
+    for k in problem.holdout_runs:
+        sim, _, _ = _states(u, problem.kernels[k], learned, problem.drives[k])
+        _, r = _offset_gauss_newton(sim, problem.tau(held.x, k), problem.kernels[k])
+        total += float(jnp.sum(r * r))
+    return math.sqrt(total) if problem.holdout_runs else math.nan
+
+
+def _rope_part(problem, u, q_ref, *, width, depth, seed):
+    """The neutral rope term, its inputs scaled by the ropes' signals along the current model's first training run
+    (None when the model has no ropes)."""
+    from ._learned_ropes import learned_rope_tension, trajectory_scales
+
+    if not any(e.name == "ropes" for e in problem.base_model.forces):
+        return None
+    k0 = problem.train_runs[0]
+    neutral = (learned_force(problem.base_model.n_bodies, q_ref, width=width, depth=depth, seed=seed), None)
+    _, q, v, _, _, model = _trajectory(u, problem.kernels[k0], neutral, problem.drives[k0])
+    scales = trajectory_scales(model, q, v)
+    return learned_rope_tension(len(model.element("ropes").rope_names), scales, width=width, depth=depth, seed=seed + 1)
+
+
 def learned_correction(problem, current, held, *, width: int = 16, depth: int = 2, steps: int = 80,
                        learning_rate: float = 1e-2, clip: float = 1.0, ridge: float = 1e-4, validation: float = 0.25,
-                       patience: int = 10, seed: int = 0, noise_floor: float | None = None,
+                       patience: int = 10, seed: int = 0, noise_floor: float | None = None, connectors: bool = True,
                        progress: bool = False) -> LearnedResult:
-    """Train the learned force on the training runs at the current fit, evaluate it held out, and name it by
-    sign-constrained sparse regression (module doc).
+    """Train the learned terms on the training runs at the current fit, evaluate them held out, and name them
+    (module doc).
+
+    The terms are the per-float force and, when the model has ropes and ``connectors``, the per-rope extra tension
+    (:mod:`fpvjax.discover._learned_ropes`), trained together. Each is then evaluated held out alone, the other
+    silenced: the part that alone closes more of the gap is the one named first (``primary``), and ``part_gap``
+    gives each part's own fraction of the gap closed.
 
     Args:
         clip: gradient global-norm limit (on the normalised loss); ridge: weight of the force penalty;
         validation: fraction at the end of every training record held back for early stopping; patience: steps
-        without a better validation loss before stopping; noise_floor: for the fraction of the gap closed.
+        without a better validation loss before stopping; noise_floor: for the fraction of the gap closed;
+        connectors: add the per-rope term.
     """
-    from ._fit import _offset_gauss_newton
+    from ._learned_ropes import name_tension, rope_columns
 
     u = jnp.asarray(current.x[: problem.n_params])
     k0 = problem.train_runs[0]
     q_ref = _base_equilibrium(u, problem.kernels[k0])
-    learned = learned_force(problem.base_model.n_bodies, q_ref, width=width, depth=depth, seed=seed)
+    ropes = _rope_part(problem, u, q_ref, width=width, depth=depth, seed=seed) if connectors else None
+    learned = (learned_force(problem.base_model.n_bodies, q_ref, width=width, depth=depth, seed=seed), ropes)
     learned, history, vhistory, stopped = _train(problem, current, learned, steps=steps, learning_rate=learning_rate,
                                                  clip=clip, ridge=ridge, validation=validation, patience=patience,
                                                  progress=progress)
-    after, before = 0.0, held.error if held is not None else math.nan
-    for k in problem.holdout_runs:
-        sim, _, _ = _states(u, problem.kernels[k], learned, problem.drives[k])
-        _, r = _offset_gauss_newton(sim, problem.tau(held.x, k), problem.kernels[k])
-        after += float(jnp.sum(r * r))
-    after = math.sqrt(after) if problem.holdout_runs else math.nan
-    per_run = []  # (force, library columns, generic columns, DOF of each row) of every training run
+    before = held.error if held is not None else math.nan
+    after = _heldout(problem, held, u, learned) if held is not None else math.nan
+    floor = math.nan if noise_floor is None else float(noise_floor)
+
+    def gap_of(err):
+        return (before - err) / (before - floor) if math.isfinite(floor) and before > floor else 0.0
+
+    part_gap = {}
+    if learned[1] is not None and held is not None:
+        part_gap = {"floats": gap_of(_heldout(problem, held, u, (learned[0], _silenced(learned[1])))),
+                    "ropes": gap_of(_heldout(problem, held, u, (_silenced(learned[0]), learned[1])))}
+    primary = "ropes" if part_gap and part_gap["ropes"] > part_gap["floats"] else "floats"
+    per_run, rope_runs = [], []  # per training run: (force, library, generic, DOF of each row); (dT, rope columns)
     for k in problem.train_runs:
-        grid, q, v, force, model = _trajectory(u, problem.kernels[k], learned, problem.drives[k])
+        grid, q, v, force, dt, model = _trajectory(u, problem.kernels[k], learned, problem.drives[k])
         library, generic = _columns(problem, k, grid, q, v, q_ref, model)
         per_run.append((np.asarray(force).ravel(), {label: (col.ravel(), rng) for label, (col, rng) in library.items()},
                         {key: col.ravel() for key, col in generic.items()},
                         np.broadcast_to(np.arange(6), force.shape).ravel()))
+        if dt is not None:
+            rope_runs.append((np.asarray(dt), rope_columns(model, q, v)))
     joined_library = {label: (np.concatenate([r[1][label][0] for r in per_run]), rng)
                       for label, (_, rng) in per_run[0][1].items()}
     joined_generic = {key: np.concatenate([r[2][key] for r in per_run]) for key in per_run[0][2]}
     named = name_force(np.concatenate([r[0] for r in per_run]), joined_library, joined_generic,
                        np.concatenate([r[3] for r in per_run]), OUTPUT_SCALE)
     named = per_run_consistency(named, per_run, OUTPUT_SCALE)
-    floor = math.nan if noise_floor is None else float(noise_floor)
-    gap = (before - after) / (before - floor) if math.isfinite(floor) and before > floor else 0.0
+    rope_terms = []
+    if rope_runs:
+        rm = problem.base_model.element("ropes")
+        rope_terms = name_tension(rope_runs, np.asarray(rm.stiffness), rm.rope_names)
+    gap = gap_of(after)
     text = f"held-out error {before:.4g} -> {after:.4g}" if held is not None else "no held-out runs"
     if math.isfinite(floor):
         text += f", {100 * gap:.0f} % of the gap to the noise floor {floor:.3g} closed"
-    if named["named"]:
+    if part_gap:
+        text += (f"; alone, the rope term closes {100 * part_gap['ropes']:.0f} % and the float term "
+                 f"{100 * part_gap['floats']:.0f} %")
+    if named["named"] and primary == "floats":
         summary = (f"The learned correction ({text}) is explained by the library: {named['named'].split(' (')[0]} "
                    f"(R^2 = {named['library_r2']:.2f}, coefficients inside their physical ranges); add it and rerun.")
+    elif primary == "ropes":
+        strong = [t for t in rope_terms if t["share"] >= 0.02]
+        good = [t["words"] for t in strong if t["consistent"]][:2]
+        words = "; ".join(good) if good else "no rope term that holds in every training run"
+        bad = [t["words"] for t in strong if not t["consistent"]][:1]
+        if bad:
+            words += "; run-dependent, so not named: " + bad[0]
+        summary = (f"The missing effect is not in the library: the learned correction ({text}) acts between the floats, "
+                   f"along the ropes: {words}.")
     else:
         summary = (f"The missing effect is not in the library: the learned correction ({text}) is "
                    f"{named['summary_terms']} (generic terms R^2 = {named['full_r2']:.2f}; the library with physical "
@@ -343,5 +434,6 @@ def learned_correction(problem, current, held, *, width: int = 16, depth: int = 
         if named["library_r2"] >= R2_NAMED and not named["library_consistent"]:
             summary += " The library's coefficients differ between the training runs, so it is not named."
     terms = {f"{t['kind']} ({t['dof']})": t["value"] for t in named["generic_terms"]}
-    return LearnedResult(before, after, history, vhistory, named["library_r2"], named["full_r2"], terms, named["named"],
-                         summary, floor, gap, named["generic_terms"], named["library_terms"], stopped)
+    return LearnedResult(before, after, history, vhistory, named["library_r2"], named["full_r2"], terms,
+                         named["named"] if primary == "floats" else None, summary, floor, gap, named["generic_terms"],
+                         named["library_terms"], stopped, rope_terms, primary, part_gap)

@@ -1,0 +1,196 @@
+r"""Beyond the library, between the floats: a learned tension per connecting rope, and its naming.
+
+The per-float learned force (:class:`fpvjax.discover.LearnedForce`) acts on each float from that
+float's own state, so it cannot represent a connector's law. A rope-length error or a hysteretic
+rope damping acts between two floats along the rope and changes the recorded rope tension itself,
+which no force on the floats reproduces: the per-float network then finds the per-float load that
+best mimics the records (a steady pitch moment and a negative pitch damping for a hysteresis).
+This term is the connector's own correction, a small network shared by all ropes:
+
+.. math:: \Delta T_r = S_T\,\mathrm{MLP}_\phi\bigl(e_r/e_s,\ \dot l_r/v_s,\ T_r/T_s,\ s(e_r),\ \epsilon_r\bigr)
+
+for rope :math:`r`, with :math:`e_r` its extension beyond the unstretched length, :math:`\dot l_r`
+its rate, :math:`T_r` the rope law's tension, :math:`s` the law's taut indicator and
+:math:`\epsilon_r` the rope's one-hot index (a per-rope bias, so one rope's length error is
+learnable); :math:`S_T` = 1 mN; the input scales are the standard deviations along the current
+model's training trajectory. :math:`\Delta T_r` acts along the rope on both floats (as the rope's
+own tension does) and is added to the rope's tension channel. The last layer starts at zero, so
+the term starts exactly neutral.
+
+What it learned is named by a sequentially thresholded least-squares regression per rope onto the
+connector's own terms (:data:`ROPE_KINDS`), each with its physical reading: a constant extra tension
+while taut is a rope shorter by :math:`\Delta T / k`; an extra tension proportional to the
+extension, a stiffness error; to the rate while taut, an axial damping; to
+:math:`T \tanh(\dot l / v_0)`, a hysteretic damping that raises the tension while the rope
+stretches and lowers it as much while it relaxes. As for the per-float terms, a term is named
+only if it holds with one value in every training run.
+"""
+
+from __future__ import annotations
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ..model import ForceElement
+from ..model._ropes import smooth_ramp, smooth_step
+from ._regress import RUN_SPREAD, _si, stlsq
+
+__all__ = ["LearnedRopeTension", "ROPE_KINDS", "learned_rope_tension", "name_tension", "rope_columns", "rope_signals"]
+
+#: Typical size of the learned extra tension [N].
+TENSION_SCALE = 1e-3
+#: The connector's terms: kind -> (what it is, coefficient unit).
+ROPE_KINDS = {
+    "taut": ("a steady extra tension while taut", "N"),
+    "extension": ("an extra rope stiffness", "N/m"),
+    "rate": ("an axial rope damping", "N s/m"),
+    "T tanh(v/v0)": ("a hysteretic rope damping", "-"),
+    "constant": ("a steady tension offset", "N"),
+}
+
+
+class LearnedRopeTension(ForceElement):
+    """The learned extra tension of every rope (module doc).
+
+    Attributes: mlp; input_scale (3,) extension [m], rate [m/s], tension [N]; output_scale [N].
+    """
+
+    mlp: eqx.nn.MLP
+    input_scale: jnp.ndarray
+    output_scale: jnp.ndarray
+
+    def features(self, q, v, model):
+        ropes = model.element("ropes")
+        length, rate, unit, ra, rb = ropes._geometry(q, v, model)
+        x = length - ropes.unstretched_length
+        tension = ropes._law(length, rate)
+        nr = x.shape[0]
+        z = jnp.stack([x, rate, tension], axis=1) / self.input_scale
+        feats = jnp.concatenate([z, smooth_step(x, ropes.smoothing)[:, None], jnp.eye(nr)], axis=1)
+        return feats, tension, unit, ra, rb
+
+    def raw(self, t, q, v, model):
+        """The learned extra tension (nr,) [N]."""
+        return jax.vmap(self.mlp)(self.features(q, v, model)[0])[:, 0] * self.output_scale
+
+    def __call__(self, t, q, v, state, model):
+        feats, _, unit, ra, rb = self.features(q, v, model)
+        dt = jax.vmap(self.mlp)(feats)[:, 0] * self.output_scale
+        return model.element("ropes").end_loads(dt[:, None] * unit, ra, rb, model.n_bodies), None
+
+    def outputs(self, t, q, v, state, model):
+        ropes = model.element("ropes")
+        feats, tension, *_ = self.features(q, v, model)
+        total = tension + jax.vmap(self.mlp)(feats)[:, 0] * self.output_scale
+        return {f"{n}_tension": total[i] for i, n in enumerate(ropes.rope_names)}
+
+
+def rope_signals(model, q, v):
+    """(extension, rate, law tension, taut indicator), each (G, nr), of the model's ropes along states (G, nb, 6)."""
+    ropes = model.element("ropes")
+
+    def one(qq, vv):
+        length, rate, *_ = ropes._geometry(qq, vv, model)
+        x = length - ropes.unstretched_length
+        return x, rate, ropes._law(length, rate), smooth_step(x, ropes.smoothing)
+
+    return tuple(np.asarray(a) for a in jax.vmap(one)(q, v))
+
+
+def learned_rope_tension(n_ropes: int, scales, *, width: int = 16, depth: int = 2, seed: int = 1) -> LearnedRopeTension:
+    """A neutral learned rope tension (last layer zero) for ``n_ropes`` ropes, inputs divided by ``scales``
+    (extension [m], rate [m/s], tension [N])."""
+    mlp = eqx.nn.MLP(4 + n_ropes, 1, width, depth, activation=jnp.tanh, key=jax.random.PRNGKey(seed))
+    last = mlp.layers[-1]
+    mlp = eqx.tree_at(lambda m: (m.layers[-1].weight, m.layers[-1].bias), mlp,
+                      (jnp.zeros_like(last.weight), jnp.zeros_like(last.bias)))
+    return LearnedRopeTension(name="learned.ropes", mlp=mlp, input_scale=jnp.asarray(scales, dtype=float),
+                              output_scale=jnp.asarray(TENSION_SCALE))
+
+
+def trajectory_scales(model, q, v):
+    """Input scales (extension, rate, tension) from the ropes' signals along a trajectory: their standard deviations."""
+    x, rate, tension, _ = rope_signals(model, q, v)
+    return [max(float(np.std(x)), 1e-9), max(float(np.std(rate)), 1e-9), max(float(np.std(tension)), 1e-6)]
+
+
+def rope_columns(model, q, v):
+    """{kind: (G, nr)} of the connector's terms along states (G, nb, 6) (module doc); ``v0`` is a tenth of the
+    rate's standard deviation, as for the per-float ``tanh(v/v0)`` term."""
+    ropes = model.element("ropes")
+    x, rate, tension, taut = rope_signals(model, q, v)
+    v0 = 0.1 * float(np.std(rate)) + 1e-12
+    return {"taut": taut, "extension": np.asarray(smooth_ramp(jnp.asarray(x), ropes.smoothing)),
+            "rate": rate * taut, "T tanh(v/v0)": tension * np.tanh(rate / v0), "constant": np.ones_like(x)}
+
+
+def _design(columns, kinds, nr):
+    """Design matrix (G nr, len(kinds) nr) with one column per (kind, rope), zero outside that rope's rows."""
+    g = next(iter(columns.values())).shape[0]
+    X = np.zeros((g, nr, len(kinds) * nr))
+    for a, kind in enumerate(kinds):
+        for r in range(nr):
+            X[:, r, a * nr + r] = columns[kind][:, r]
+    return X.reshape(g * nr, -1)
+
+
+def _words(kind, coef, stiffness, names):
+    """The kind's reading in words, over the ropes that carry it (|c| >= 30 % of the largest)."""
+    text, unit = ROPE_KINDS[kind]
+    big = np.abs(coef) >= 0.3 * np.max(np.abs(coef))
+    which = [names[r] for r in np.flatnonzero(big)]
+    where = "in every rope" if len(which) == len(names) else "in " + ", ".join(which)
+    mean = float(np.mean(coef[big]))
+    if kind == "T tanh(v/v0)":
+        sign = "up" if mean > 0 else "down"
+        return (f"{text} {where}: the tension {sign} by {100 * abs(mean):.3g} % of the rope's tension while it stretches, "
+                f"{'down' if mean > 0 else 'up'} as much while it relaxes")
+    words = f"{text} {where} of {_si(mean, unit)}" + (" on average" if big.sum() > 1 else "")
+    if kind == "taut":
+        short = mean / float(np.mean(np.asarray(stiffness)[big]))
+        words += f" (as if {'shorter' if short > 0 else 'longer'} by {abs(short) * 1e3:.3g} mm)"
+    return words
+
+
+def name_tension(runs, stiffness, names, *, threshold: float = 0.05, spread: float = RUN_SPREAD) -> list:
+    """Name the learned extra tension: terms (strongest first) of a per-rope regression onto :data:`ROPE_KINDS`.
+
+    Args:
+        runs: per training run ``(dT (G, nr), {kind: (G, nr)})``, from :meth:`LearnedRopeTension.raw` and
+            :func:`rope_columns` along the trained model's trajectory.
+        stiffness: (nr,) the ropes' spring rates [N/m] (to read a steady extra tension as a length error).
+    Returns ``[{"kind", "dof": "rope", "value", "per_rope", "share", "per_run", "consistent", "words"}]``, each
+    term's share of the learned tension's square sum, ``value`` its mean over the ropes that carry it, and
+    ``consistent`` when every training run's own refit gives each of those ropes' coefficients the joint sign
+    within ``spread`` of the joint value.
+    """
+    nr = len(names)
+    kinds = list(ROPE_KINDS)
+    y = np.concatenate([r[0].ravel() for r in runs]) / TENSION_SCALE
+    X = np.concatenate([_design(r[1], kinds, nr) for r in runs]) / TENSION_SCALE
+    coef = stlsq(X, y, threshold)
+    total = max(float(np.sum(y**2)), 1e-300)
+    live = np.flatnonzero(coef)
+    per_run = []
+    for dt, cols in runs:
+        Xr = _design(cols, kinds, nr)[:, live] / TENSION_SCALE
+        c = np.zeros_like(coef)
+        if live.size:
+            c[live] = np.linalg.lstsq(Xr, dt.ravel() / TENSION_SCALE, rcond=None)[0]
+        per_run.append(c)
+    terms = []
+    for a, kind in enumerate(kinds):
+        block = coef[a * nr:(a + 1) * nr]
+        if not np.any(block):
+            continue
+        share = float(np.sum((X[:, a * nr:(a + 1) * nr] @ block) ** 2)) / total
+        big = np.abs(block) >= 0.3 * np.max(np.abs(block))
+        runs_big = [c[a * nr:(a + 1) * nr][big] for c in per_run]
+        consistent = all(bool(np.all((np.sign(c) == np.sign(block[big])) & (np.abs(c - block[big]) <= spread * np.abs(block[big]))))
+                         for c in runs_big)
+        terms.append({"kind": kind, "dof": "rope", "value": float(np.mean(block[big])), "per_rope": block.tolist(),
+                      "share": share, "per_run": [float(np.mean(c)) for c in runs_big], "consistent": consistent,
+                      "words": _words(kind, block, stiffness, names)})
+    return sorted(terms, key=lambda t: -t["share"])
