@@ -434,6 +434,32 @@ def test_no_hidden_effect_no_discovery_through_the_cli(db, tmp_path, capsys):
           f"predicts {best['score']:.4g}; white {d['final']['residual_white']}")
 
 
+def test_a_fits_narrow_sensitivity_equals_the_full_jacobians_columns(db):
+    """A fit computes the tangents of its freed entries only (a basis of FIT_WIDTH columns, the rest zero); they are
+    the full Jacobian's columns, and a full evaluation at the same point serves any narrow request from the cache."""
+    from fpvjax.discover import DiscoveryProblem
+    from fpvjax.discover._problem import FIT_WIDTH
+
+    tr, _ = scenario({"drag_surge": {"drag_coefficient": 1.0}}, db, seed=2, train=TRAIN[:1], holdout=())
+    problem = DiscoveryProblem(tr, candidates=CANDIDATES[:4], db=db)
+    assert problem.n_params > FIT_WIDTH
+    x = problem.x0()
+    x[problem.candidate_index["drag_surge"][0]] = 0.7
+    cols = (0, problem.candidate_index["drag_surge"][0])
+    r_n, jac_n, _, ok_n = problem.jacobian(x, 0, cols)
+    assert problem.n_tangents == FIT_WIDTH
+    r_f, jac_f, _, ok_f = problem.jacobian(x, 0)
+    assert ok_n and ok_f and problem.n_tangents == FIT_WIDTH + problem.n_params
+    np.testing.assert_allclose(r_n, r_f, rtol=0, atol=1e-12)
+    scale = np.max(np.abs(jac_f[:, list(cols)]))
+    np.testing.assert_allclose(jac_n[:, list(cols)], jac_f[:, list(cols)], rtol=0, atol=1e-9 * scale)
+    others = [i for i in range(problem.n_params) if i not in cols]
+    assert np.all(jac_n[:, others] == 0.0) and np.max(np.abs(jac_f[:, others])) > 1e-6 * scale
+    np.testing.assert_allclose(jac_n[:, -1], jac_f[:, -1], rtol=0, atol=1e-9 * np.max(np.abs(jac_f[:, -1])))
+    problem.jacobian(x, 0, (1, 2))  # answered from the full evaluation: no new solve
+    assert problem.n_tangents == FIT_WIDTH + problem.n_params
+
+
 def test_only_damping_leaves_have_a_neutral_value_to_drop():
     """Backward elimination pins a fudge damping at zero; a stiffness or a mass has no neutral value."""
     from fpvjax.fit import FitParameter

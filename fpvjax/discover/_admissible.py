@@ -90,19 +90,19 @@ class BoundedView:
         s = float(_sigmoid(xz[i]))
         return (hi - lo) * s * (1.0 - s) / self._scale(i)
 
-    def jacobian(self, xz, k: int):
-        r, jac, sim, ok = self.problem.jacobian(self.to_problem(xz), k)
+    def jacobian(self, xz, k: int, columns=None):
+        r, jac, sim, ok = self.problem.jacobian(self.to_problem(xz), k, columns)
         jac = np.array(jac)
         for i in self.bounded:
             jac[:, i] *= self.dudz(xz, i)
         return r, jac, sim, ok
 
-    def forward(self, xz, k: int):
-        return self.problem.forward(self.to_problem(xz), k)
+    def forward(self, xz, k: int, columns=None):
+        return self.problem.forward(self.to_problem(xz), k, columns)
 
-    def sensitivity(self, xz, k: int):
+    def sensitivity(self, xz, k: int, columns=None):
         """The simulation (and its sensitivity in the problem's own coordinates) at ``xz``: for offset profiling."""
-        return self.problem.sensitivity(self.to_problem(xz), k)
+        return self.problem.sensitivity(self.to_problem(xz), k, columns)
 
     def values(self, xz, names=None) -> dict:
         return self.problem.values(self.to_problem(xz), names)

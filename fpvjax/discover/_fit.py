@@ -64,6 +64,7 @@ class _Subset:
         self.n_runs = len(offsets)
         self.can_profile = sorted(offsets) == sorted(problem.offset_index(k) for k in self.runs)
         self.centers = {k: float(self.x_full[problem.offset_index(k)]) * TIME_OFFSET_SCALE for k in self.runs}
+        self.model_columns = tuple(model)  # the sensitivities a fit needs: its freed model entries only
         self.last = None
 
     def full(self, xs):
@@ -80,7 +81,7 @@ class _Subset:
         x = self.full(xs)
         rows, jacs, ok = [], [], True
         for k in self.runs:
-            r, jk, _, okk = self.p.jacobian(x, k)
+            r, jk, _, okk = self.p.jacobian(x, k, self.model_columns)
             ok = ok and okk
             cols = self._columns(k)
             full = np.zeros((r.size, len(cols)))
@@ -95,14 +96,14 @@ class _Subset:
 
     def forward(self, xs):
         x = self.full(xs)
-        out = [self.p.forward(x, k) for k in self.runs]
+        out = [self.p.forward(x, k, self.model_columns) for k in self.runs]
         return np.concatenate([o[0] for o in out]), {}, all(o[2] for o in out)
 
     def profiled(self, xs):
         """``xs`` with every run's offset at its best for the simulation at the model entries of ``xs``."""
         x = self.full(xs)
         for k in self.runs:
-            sim, _, ok = self.p.sensitivity(x, k)
+            sim, _, _, ok = self.p.sensitivity(x, k, self.model_columns)
             if ok:
                 tau = _best_offset(sim, self.p.kernels[k], jnp.asarray(self.centers[k]), OFFSET_SPAN, OFFSET_POINTS)
                 x[self.p.offset_index(k)] = float(tau) / TIME_OFFSET_SCALE
@@ -154,6 +155,20 @@ class Fit:
     stop_reason: str = ""
     step_se: float = math.nan
     restarted: bool = False
+    full_jacobian: bool = True
+
+    def refresh_jacobian(self, problem) -> None:
+        """Replace a fit's Jacobian, whose columns are those of its freed entries only (the others zero), by the one
+        along every entry at the same point (for screening the next candidates)."""
+        if self.full_jacobian:
+            return
+        sub = _Subset(problem, self.active, self.x, problem.train_runs)
+        sub.model_columns = None
+        r, _, _, _ = sub.jacobian(self.x[sub.active])
+        if r.size != self.residuals.size:
+            raise ValueError("refresh_jacobian: the fit was not on the problem's training runs")
+        self.jacobian = sub.last[2]
+        self.full_jacobian = True
 
     @property
     def error(self) -> float:
@@ -179,7 +194,7 @@ def fit(problem, active, x_start, *, max_iterations: int = 8, step_tolerance: fl
     if not sub.can_profile:  # some offsets fixed, or freed for other runs: search the freed ones once, then fit jointly
         for k in runs:
             if problem.offset_index(k) in active:
-                _, sim, ok = problem.forward(x_start, k)
+                _, sim, ok = problem.forward(x_start, k, sub.model_columns)
                 if ok:
                     i = problem.offset_index(k)
                     tau, _ = _offset_gauss_newton(sim, jnp.asarray(x_start[i] * TIME_OFFSET_SCALE), problem.kernels[k])
@@ -193,6 +208,7 @@ def fit(problem, active, x_start, *, max_iterations: int = 8, step_tolerance: fl
     _, r, jac = sub.last
     result = finish(problem, x, sub.active, r, jac, iterations=out.iterations, runs=runs)
     result.converged, result.stop_reason, result.step_se = bool(out.converged), out.reason, out.step_se
+    result.full_jacobian = False  # the columns of the freed entries only
     return result
 
 
@@ -307,7 +323,7 @@ def heldout(problem, x, runs=None) -> Heldout:
     x = np.array(x, dtype=float)
     total, res, offsets, sims = 0.0, {}, {}, {}
     for k in runs:
-        _, sim, ok = problem.forward(x, k)
+        _, sim, ok = problem.forward(x, k, ())  # no sensitivity needed: the fits' narrow kernel, not the full one
         if not ok:
             raise SimulationError(f"the held-out run {problem.labels[k]!r} cannot be simulated with the fitted model. "
                                   "Suggested solution: check the fitted values for unphysical numbers.")

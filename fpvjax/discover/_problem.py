@@ -55,6 +55,9 @@ def informative_channels(run, produced, t_start: float, min_relative_spread: flo
     return [n for n in run.names if n in out]
 
 
+#: Width of the sensitivity basis of a fit (:meth:`DiscoveryProblem._basis`): its freed model entries, padded.
+FIT_WIDTH = 4
+
 class DiscoveryProblem:
     """Runs, candidate model, fit vector and compiled evaluations of a discovery.
 
@@ -130,6 +133,7 @@ class DiscoveryProblem:
         self.block_id = [self._blocks(k) for k in range(len(self.preps))]
         self.basis = jnp.eye(self.n_params)
         self.n_jacobian = 0
+        self.n_tangents = 0
         self._cache: dict = {}
         LOG.info("discovery problem: %d training and %d held-out runs; base fit %s; candidates %s", sum(self.is_train),
                  len(self.preps) - sum(self.is_train), fit, self.candidates)
@@ -181,38 +185,65 @@ class DiscoveryProblem:
             return False
         return all(bool(np.all(np.isfinite(np.asarray(a)))) for a in arrays)
 
-    def sensitivity(self, x, k: int):
-        """(grid simulation, its full sensitivity (C, G, P), ok) of run k at the model part of x.
+    def _basis(self, columns):
+        """(basis (P, m), the model entries its columns carry) for the entries ``columns`` (None: every entry).
+
+        A fit needs the columns of its freed entries only; they go into a basis of the fixed width
+        :data:`FIT_WIDTH` (unused columns zero), so every fit shares one compiled kernel besides the full one.
+        """
+        if columns is None or len(columns) > FIT_WIDTH or self.n_params <= FIT_WIDTH:
+            return self.basis, tuple(range(self.n_params))
+        cols = tuple(sorted(int(c) for c in columns))
+        b = np.zeros((self.n_params, FIT_WIDTH))
+        for j, c in enumerate(cols):
+            b[c, j] = 1.0
+        return jnp.asarray(b), cols
+
+    def sensitivity(self, x, k: int, columns=None):
+        """(grid simulation, its sensitivity (C, G, m), the model entries of its m columns, ok) of run k at the model
+        part of x, along the entries ``columns`` (None: all; see :meth:`_basis`).
 
         Cached per run and model vector: the time offset does not change the simulation, and an
         optimiser's trial point is simulated once whether it asks for residuals or a Jacobian.
         There is no cheaper forward-only path on purpose: every evaluation of a discovery is
         followed by a Jacobian at the same point (screening, the next iteration), and one
         compiled solve instead of two saves a compilation that costs more than the tangents.
+        A cached evaluation along every entry serves any request at the same point.
         """
         u = np.asarray(x[: self.n_params], dtype=float)
-        key = (k, u.tobytes())
-        if key not in self._cache:
-            if len(self._cache) >= 4 * len(self.preps):
-                self._cache.pop(next(iter(self._cache)))
-            sim, dsim, result = jax.block_until_ready(kernel_sensitivity(jnp.asarray(u), self.basis, self.kernels[k]))
-            self.n_jacobian += 1
-            self._cache[key] = (sim, dsim, self._ok(result, sim, dsim))
+        basis, cols = self._basis(columns)
+        full = len(cols) == self.n_params
+        for key in ((k, u.tobytes(), None),) + (() if full else ((k, u.tobytes(), cols),)):
+            if key in self._cache:
+                return self._cache[key]
+        key = (k, u.tobytes(), None if full else cols)
+        if len(self._cache) >= 4 * len(self.preps):
+            self._cache.pop(next(iter(self._cache)))
+        sim, dsim, result = jax.block_until_ready(kernel_sensitivity(jnp.asarray(u), basis, self.kernels[k]))
+        self.n_jacobian += 1
+        self.n_tangents += basis.shape[1]
+        self._cache[key] = (sim, dsim, cols, self._ok(result, sim, dsim))
         return self._cache[key]
 
     def tau(self, x, k: int):
         return jnp.asarray(x[self.offset_index(k)] * TIME_OFFSET_SCALE)
 
-    def forward(self, x, k: int):
+    def forward(self, x, k: int, columns=None):
         """(residuals, grid simulation, ok) of run k at x."""
-        r, _, sim, ok = self.jacobian(x, k)
+        r, _, sim, ok = self.jacobian(x, k, columns)
         return r, sim, ok
 
-    def jacobian(self, x, k: int):
-        """(residuals, Jacobian (n, P + 1) over [u, own offset], grid simulation, ok) of run k at x."""
-        sim, dsim, ok = self.sensitivity(x, k)
+    def jacobian(self, x, k: int, columns=None):
+        """(residuals, Jacobian (n, P + 1) over [u, own offset], grid simulation, ok) of run k at x; with ``columns``,
+        only those model entries' columns are computed and the others are zero."""
+        sim, dsim, cols, ok = self.sensitivity(x, k, columns)
         r, ju, jt = residual_jacobian(sim, dsim, self.tau(x, k), self.kernels[k])
-        jac = np.concatenate([np.asarray(ju), np.asarray(jt)[:, None] * TIME_OFFSET_SCALE], axis=1)
+        ju = np.asarray(ju)
+        if len(cols) < self.n_params:
+            full = np.zeros((ju.shape[0], self.n_params))
+            full[:, list(cols)] = ju[:, : len(cols)]
+            ju = full
+        jac = np.concatenate([ju, np.asarray(jt)[:, None] * TIME_OFFSET_SCALE], axis=1)
         r = np.asarray(r)
         return r, jac, sim, ok and bool(np.all(np.isfinite(r)))
 

@@ -150,6 +150,7 @@ def screen(problem, current, held, remaining) -> list[Score]:
     Candidates start at their neutral value 0, so the current value of each candidate entry is 0 and the step is
     the estimate itself.
     """
+    current.refresh_jacobian(problem)
     r, jac, blocks = current.residuals, current.jacobian, current.block_id
     hold = [(k, *problem.jacobian(held.x, k)[:2]) for k in problem.holdout_runs] if held is not None else []
     scores = []
