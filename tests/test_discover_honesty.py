@@ -497,7 +497,7 @@ def test_the_rope_terms_name_a_length_error_and_a_hysteresis_and_refuse_a_term_t
         tension = k * np.maximum(x, 0.0)
         v0 = 0.1 * np.std(rate)
         return {"taut": taut, "extension": np.maximum(x, 0.0), "rate": rate * taut,
-                "T tanh(v/v0)": tension * np.tanh(rate / v0), "constant": np.ones_like(x)}
+                "T tanh(v/v0)": tension * np.tanh(rate / v0), "slack": 1.0 - taut}
 
     short = np.zeros(10)
     short[[0, 3, 5]] = 5e-5

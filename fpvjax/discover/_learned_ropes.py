@@ -47,7 +47,7 @@ ROPE_KINDS = {
     "extension": ("an extra rope stiffness", "N/m"),
     "rate": ("an axial rope damping", "N s/m"),
     "T tanh(v/v0)": ("a hysteretic rope damping", "-"),
-    "constant": ("a steady tension offset", "N"),
+    "slack": ("a steady tension while slack", "N"),
 }
 
 
@@ -118,12 +118,13 @@ def trajectory_scales(model, q, v):
 
 def rope_columns(model, q, v):
     """{kind: (G, nr)} of the connector's terms along states (G, nb, 6) (module doc); ``v0`` is a tenth of the
-    rate's standard deviation, as for the per-float ``tanh(v/v0)`` term."""
+    rate's standard deviation, as for the per-float ``tanh(v/v0)`` term. A constant splits into its taut and slack
+    parts (a constant column beside the taut one would be collinear with it on a rope that never goes slack)."""
     ropes = model.element("ropes")
     x, rate, tension, taut = rope_signals(model, q, v)
     v0 = 0.1 * float(np.std(rate)) + 1e-12
     return {"taut": taut, "extension": np.asarray(smooth_ramp(jnp.asarray(x), ropes.smoothing)),
-            "rate": rate * taut, "T tanh(v/v0)": tension * np.tanh(rate / v0), "constant": np.ones_like(x)}
+            "rate": rate * taut, "T tanh(v/v0)": tension * np.tanh(rate / v0), "slack": 1.0 - taut}
 
 
 def _design(columns, kinds, nr):
