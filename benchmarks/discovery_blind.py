@@ -124,6 +124,9 @@ def run_scenario(name: str, seed: int, db, array, learned_steps: int) -> dict:
                      top_term=top and {k: top[k] for k in ("kind", "dof", "value", "words")},
                      run_dependent=[t["words"] for t in (learned or {}).get("generic_terms", [])
                                     if not t.get("consistent", True) and t["share"] >= 0.02],
+                     # named only when the named terms, simulated alone, close half the learned correction's gap
+                     description=(learned or {}).get("description"),
+                     description_holds=bool(((learned or {}).get("description") or {}).get("holds")),
                      right_dof=bool(top and any(top["dof"] == d for d, _ in expect)),
                      right_kind=bool(top and any(top["dof"] == d and top["kind"] == k for d, k in expect)),
                      training_loss_finite=bool(learned is None or all(math.isfinite(v) for v in learned["training_loss"])))
@@ -166,9 +169,15 @@ def table(data: dict) -> str:
         e = data["runs"][key]
         if e["kind"] == "out-of-library":
             gap = e["learned_gap_closed"]
-            verdict = (f"learned: {100 * gap:.0f} % of gap; top term {e['top_term']['words'] if e['top_term'] else '-'}; "
+            top = e['top_term']['words'] if e['top_term'] else '-'
+            verdict = (f"learned: {100 * gap:.0f} % of gap; top term {top}; "
                        f"DOF {'right' if e['right_dof'] else 'wrong'}, kind {'right' if e['right_kind'] else 'wrong'}"
                        if gap is not None else e["learned_summary"])
+            d = e.get("description")
+            if gap is not None and d is not None:  # rows recorded before the description check have none
+                closed = d.get("gap_closed")
+                verdict += (f"; alone it closes {100 * closed:.0f} %: " if closed is not None and closed == closed else "; ") + \
+                    ("named" if e.get("description_holds") else "not named (not identified)")
         elif e["kind"] == "no-effect":
             verdict = "nothing added" if not e["accepted"] else f"FALSE: {e['accepted']}"
         else:

@@ -516,3 +516,45 @@ def test_the_rope_terms_name_a_length_error_and_a_hysteresis_and_refuse_a_term_t
     terms = name_tension([(0.01 * a["rate"], a), (-0.005 * b["rate"], b)], k, names)
     assert terms[0]["kind"] == "rate" and terms[0]["value"] > 0 and not terms[0]["consistent"], terms[0]
     assert terms[0]["per_run"][0] == pytest.approx(0.01) and terms[0]["per_run"][1] == pytest.approx(-0.005)
+
+
+def test_the_described_terms_as_elements_reproduce_the_loads_they_name(db, array):
+    """The description check simulates the named terms as elements: the per-float terms give their coefficients
+    (a steady surge force and pitch moment on every float, a heave stiffness about the reference), and the rope
+    terms "a steady extra tension k delta while taut" and "T tanh(rate/v0)" give exactly the blind suite's
+    rope-length and hysteresis truths, loads and tension channels."""
+    from discover_truths import RopeHysteresis, RopeLengthErrors
+
+    from fpvjax.discover._described import float_terms, rope_terms
+    from fpvjax.model import assemble, quasi_static_mooring, ropes_from_array
+
+    q_ref = jnp.zeros((6, 6)).at[:, 2].set(-3.57e-3)
+    e = float_terms([{"kind": "constant", "dof": "surge", "value": 1.5e-3},
+                     {"kind": "constant", "dof": "pitch", "value": 3e-5},
+                     {"kind": "x", "dof": "heave", "value": -2.0}], q_ref, np.full(6, 1e-3))
+    Model = type("M", (), {"n_bodies": 6})
+    q = q_ref.at[:, 2].add(1e-3)
+    f, _ = e(0.0, q, jnp.zeros((6, 6)), None, Model())
+    np.testing.assert_allclose(np.asarray(f[:, [0, 2, 4]]), np.tile([1.5e-3, -2e-3, 3e-5], (6, 1)), rtol=1e-12)
+    assert float(jnp.max(jnp.abs(f[:, [1, 3, 5]]))) == 0.0
+
+    model = assemble(array, db, forces=(ropes_from_array(array), quasi_static_mooring(array)))
+    ropes = model.element("ropes")
+    assert float(jnp.max(jnp.abs(ropes.damping))) == 0.0  # T here is the law's tension, as in the hysteresis truth
+    nr = len(ropes.rope_names)
+    short = np.zeros(nr)
+    short[[0, 3, 5]] = 5e-5
+    q = jnp.zeros((6, 6)).at[3, 0].set(2e-5).at[1, 5].set(0.02).at[4, 1].set(-1e-5)
+    v = jnp.zeros((6, 6)).at[3, 0].set(2e-3).at[2, 5].set(0.01)
+    pairs = [(RopeLengthErrors(name="truth", shortening=jnp.asarray(short)),
+              rope_terms([{"kind": "taut", "per_rope": (np.asarray(ropes.stiffness) * short).tolist()}], nr, 1e-3)),
+             (RopeHysteresis(name="truth", eta=jnp.asarray(0.3)),
+              rope_terms([{"kind": "T tanh(v/v0)", "per_rope": [0.3] * nr}], nr, 1e-3))]
+    for truth, described in pairs:
+        ft, _ = truth(0.0, q, v, None, model)
+        fd, _ = described(0.0, q, v, None, model)
+        assert float(jnp.max(jnp.abs(ft))) > 1e-6
+        np.testing.assert_allclose(np.asarray(fd), np.asarray(ft), rtol=1e-12, atol=1e-18)
+        ot, od = truth.outputs(0.0, q, v, None, model), described.outputs(0.0, q, v, None, model)
+        for k in ot:
+            assert float(od[k]) == pytest.approx(float(ot[k]), rel=1e-12, abs=1e-18)

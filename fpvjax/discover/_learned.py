@@ -241,6 +241,7 @@ class LearnedResult:
     rope_terms: list = field(default_factory=list)
     primary: str = "floats"
     part_gap: dict = field(default_factory=dict)
+    description: dict = field(default_factory=dict)
 
     def to_dict(self) -> dict:
         return {"heldout_error_before": self.heldout_error_before, "heldout_error_after": self.heldout_error_after,
@@ -248,7 +249,7 @@ class LearnedResult:
                 "validation_loss": self.validation_loss, "library_r2": self.library_r2, "full_r2": self.full_r2,
                 "terms": self.terms, "generic_terms": self.generic_terms, "library_terms": self.library_terms,
                 "named": self.named, "summary": self.summary, "stopped": self.stopped, "rope_terms": self.rope_terms,
-                "primary": self.primary, "part_gap": self.part_gap}
+                "primary": self.primary, "part_gap": self.part_gap, "description": self.description}
 
 
 #: A training loss this many times the lowest so far is a diverging step (module doc).
@@ -367,6 +368,7 @@ def learned_correction(problem, current, held, *, width: int = 16, depth: int = 
         without a better validation loss before stopping; noise_floor: for the fraction of the gap closed;
         connectors: add the per-rope term.
     """
+    from ._described import check_description, description_sentence
     from ._learned_ropes import name_tension, rope_columns
 
     u = jnp.asarray(current.x[: problem.n_params])
@@ -384,14 +386,15 @@ def learned_correction(problem, current, held, *, width: int = 16, depth: int = 
     def gap_of(err):
         return (before - err) / (before - floor) if math.isfinite(floor) and before > floor else 0.0
 
-    part_gap = {}
-    if learned[1] is not None and held is not None:
-        part_gap = {"floats": gap_of(_heldout(problem, held, u, (learned[0], _silenced(learned[1])))),
-                    "ropes": gap_of(_heldout(problem, held, u, (_silenced(learned[0]), learned[1])))}
+    part_gap = {} if learned[1] is None or held is None else {
+        "floats": gap_of(_heldout(problem, held, u, (learned[0], _silenced(learned[1])))),
+        "ropes": gap_of(_heldout(problem, held, u, (_silenced(learned[0]), learned[1])))}
     primary = "ropes" if part_gap and part_gap["ropes"] > part_gap["floats"] else "floats"
     per_run, rope_runs = [], []  # per training run: (force, library, generic, DOF of each row); (dT, rope columns)
+    qs, vs = [], []  # the training runs' states
     for k in problem.train_runs:
         grid, q, v, force, dt, model = _trajectory(u, problem.kernels[k], learned, problem.drives[k])
+        qs, vs = qs + [q], vs + [v]
         library, generic = _columns(problem, k, grid, q, v, q_ref, model)
         per_run.append((np.asarray(force).ravel(), {label: (col.ravel(), rng) for label, (col, rng) in library.items()},
                         {key: col.ravel() for key, col in generic.items()},
@@ -420,20 +423,27 @@ def learned_correction(problem, current, held, *, width: int = 16, depth: int = 
                    f"(R^2 = {named['library_r2']:.2f}, coefficients inside their physical ranges); add it and rerun.")
     elif primary == "ropes":
         strong = [t for t in rope_terms if t["share"] >= 0.02]
-        good = [t["words"] for t in strong if t["consistent"]][:2]
-        words = "; ".join(good) if good else "no rope term that holds in every training run"
+        chosen = [t for t in strong if t["consistent"]][:2]
+        words = "; ".join(t["words"] for t in chosen) if chosen else "no rope term that holds in every training run"
         bad = [t["words"] for t in strong if not t["consistent"]][:1]
         if bad:
             words += "; run-dependent, so not named: " + bad[0]
         summary = (f"The missing effect is not in the library: the learned correction ({text}) acts between the floats, "
                    f"along the ropes: {words}.")
     else:
+        chosen = named["named_terms"]
         summary = (f"The missing effect is not in the library: the learned correction ({text}) is "
                    f"{named['summary_terms']} (generic terms R^2 = {named['full_r2']:.2f}; the library with physical "
                    f"signs explains R^2 = {named['library_r2']:.2f}).")
         if named["library_r2"] >= R2_NAMED and not named["library_consistent"]:
             summary += " The library's coefficients differ between the training runs, so it is not named."
+    library_named = bool(named["named"]) and primary == "floats"
+    description = {"terms": [], "gap_closed": math.nan, "holds": False}
+    if not library_named:  # the named terms, simulated alone (module doc of ._described)
+        description = check_description(problem, held, u, chosen, ropes=primary == "ropes", q_ref=q_ref, model=model,
+                                        qs=qs, vs=vs, gap_of=gap_of, gap=gap)
+        summary += description_sentence(description, gap)
     terms = {f"{t['kind']} ({t['dof']})": t["value"] for t in named["generic_terms"]}
     return LearnedResult(before, after, history, vhistory, named["library_r2"], named["full_r2"], terms,
-                         named["named"] if primary == "floats" else None, summary, floor, gap, named["generic_terms"],
-                         named["library_terms"], stopped, rope_terms, primary, part_gap)
+                         named["named"] if library_named else None, summary, floor, gap, named["generic_terms"],
+                         named["library_terms"], stopped, rope_terms, primary, part_gap, description)

@@ -134,6 +134,7 @@ class DiscoveryProblem:
         self.basis = jnp.eye(self.n_params)
         self.n_jacobian = 0
         self.n_tangents = 0
+        self.fit_width = FIT_WIDTH  # None: every evaluation along every entry (the benchmark's "before")
         self._cache: dict = {}
         LOG.info("discovery problem: %d training and %d held-out runs; base fit %s; candidates %s", sum(self.is_train),
                  len(self.preps) - sum(self.is_train), fit, self.candidates)
@@ -189,12 +190,14 @@ class DiscoveryProblem:
         """(basis (P, m), the model entries its columns carry) for the entries ``columns`` (None: every entry).
 
         A fit needs the columns of its freed entries only; they go into a basis of the fixed width
-        :data:`FIT_WIDTH` (unused columns zero), so every fit shares one compiled kernel besides the full one.
+        :data:`FIT_WIDTH` (``fit_width``; unused columns zero), so every fit shares one compiled kernel besides the
+        full one.
         """
-        if columns is None or len(columns) > FIT_WIDTH or self.n_params <= FIT_WIDTH:
+        width = self.fit_width
+        if columns is None or width is None or len(columns) > width or self.n_params <= width:
             return self.basis, tuple(range(self.n_params))
         cols = tuple(sorted(int(c) for c in columns))
-        b = np.zeros((self.n_params, FIT_WIDTH))
+        b = np.zeros((self.n_params, width))
         for j, c in enumerate(cols):
             b[c, j] = 1.0
         return jnp.asarray(b), cols

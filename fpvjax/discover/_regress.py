@@ -158,7 +158,8 @@ def name_force(y, library: dict, generic: dict, dof_of_row, dof_scale=(1e-3, 1e-
                               "share": float(np.sum((X[:, i] * c[i]) ** 2)) / total, "words": describe_term(kind, j, c[i])})
     out["full_r2"] = 1.0 - float(np.sum((yw - fitted) ** 2)) / max(float(np.sum((yw - yw.mean()) ** 2)), 1e-300)
     out["generic_terms"] = sorted(terms, key=lambda t: -t["share"])
-    strong = [t["words"] for t in out["generic_terms"] if t["share"] >= 0.02][:3]
+    out["named_terms"] = [t for t in out["generic_terms"] if t["share"] >= 0.02][:3]
+    strong = [t["words"] for t in out["named_terms"]]
     out["summary_terms"] = ", with ".join(strong) if strong else "no term above 2 % of the learned force"
     if not math.isfinite(out["library_r2"]):
         out["library_r2"] = 0.0
@@ -212,7 +213,8 @@ def per_run_consistency(named: dict, runs, dof_scale=(1e-3, 1e-3, 1e-3, 1e-5, 1e
         terms.append({**t, "per_run": values, "consistent": agree(t["value"], values)})
     out["generic_terms"] = terms
     strong = [t for t in terms if t["share"] >= 0.02]
-    good = [t["words"] for t in strong if t["consistent"]][:3]
+    out["named_terms"] = [t for t in strong if t["consistent"]][:3]
+    good = [t["words"] for t in out["named_terms"]]
     bad = [t for t in strong if not t["consistent"]][:2]
     text = ", with ".join(good) if good else "no term that holds in every training run"
     if bad:
