@@ -23,7 +23,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ..model import ForceElement
-from ..model._ropes import smooth_ramp, smooth_step
+from ..model._ropes import smooth_ramp
 from ._drive import WaveDrive
 
 __all__ = ["FLOAT_KINDS", "HOLDS", "FloatTerms", "RopeTerms", "float_terms", "rope_terms"]
@@ -63,11 +63,9 @@ class RopeTerms(ForceElement):
     v0: jnp.ndarray
 
     def _parts(self, q, v, model):
-        ropes = model.element("ropes")
-        length, rate, unit, ra, rb = ropes._geometry(q, v, model)
-        x = length - ropes.unstretched_length
-        tension = ropes._law(length, rate)
-        taut = smooth_step(x, ropes.smoothing)
+        from ._learned_ropes import rope_state
+
+        ropes, x, rate, tension, taut, unit, ra, rb = rope_state(q, v, model)
         cols = (taut, smooth_ramp(x, ropes.smoothing), rate * taut, tension * jnp.tanh(rate / self.v0), 1.0 - taut)
         return ropes, tension, sum(c * col for c, col in zip(self.coef, cols)), unit, ra, rb
 

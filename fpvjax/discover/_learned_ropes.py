@@ -51,6 +51,14 @@ ROPE_KINDS = {
 }
 
 
+def rope_state(q, v, model):
+    """(ropes element, extension, rate, law tension, taut indicator, unit vector, arms a, arms b) of every rope."""
+    ropes = model.element("ropes")
+    length, rate, unit, ra, rb = ropes._geometry(q, v, model)
+    x = length - ropes.unstretched_length
+    return ropes, x, rate, ropes._law(length, rate), smooth_step(x, ropes.smoothing), unit, ra, rb
+
+
 class LearnedRopeTension(ForceElement):
     """The learned extra tension of every rope (module doc).
 
@@ -62,13 +70,9 @@ class LearnedRopeTension(ForceElement):
     output_scale: jnp.ndarray
 
     def features(self, q, v, model):
-        ropes = model.element("ropes")
-        length, rate, unit, ra, rb = ropes._geometry(q, v, model)
-        x = length - ropes.unstretched_length
-        tension = ropes._law(length, rate)
-        nr = x.shape[0]
+        _, x, rate, tension, taut, unit, ra, rb = rope_state(q, v, model)
         z = jnp.stack([x, rate, tension], axis=1) / self.input_scale
-        feats = jnp.concatenate([z, smooth_step(x, ropes.smoothing)[:, None], jnp.eye(nr)], axis=1)
+        feats = jnp.concatenate([z, taut[:, None], jnp.eye(x.shape[0])], axis=1)
         return feats, tension, unit, ra, rb
 
     def raw(self, t, q, v, model):
@@ -89,12 +93,8 @@ class LearnedRopeTension(ForceElement):
 
 def rope_signals(model, q, v):
     """(extension, rate, law tension, taut indicator), each (G, nr), of the model's ropes along states (G, nb, 6)."""
-    ropes = model.element("ropes")
-
     def one(qq, vv):
-        length, rate, *_ = ropes._geometry(qq, vv, model)
-        x = length - ropes.unstretched_length
-        return x, rate, ropes._law(length, rate), smooth_step(x, ropes.smoothing)
+        return rope_state(qq, vv, model)[1:5]
 
     return tuple(np.asarray(a) for a in jax.vmap(one)(q, v))
 
