@@ -457,7 +457,7 @@ def test_the_learned_rope_tension_starts_neutral_and_acts_between_the_floats(db,
         assert float(out[f"{n}_tension"]) == pytest.approx(float(base[f"{n}_tension"] + dt[i]), rel=1e-12)
 
 
-def test_only_the_networks_train_not_the_reference_or_the_scales():
+def test_only_the_networks_and_gains_train_not_the_reference_or_the_scales():
     """Adam's unit-size steps on the reference equilibrium (mm) or the input scales would move them by centimetres."""
     import equinox as eqx
 
@@ -470,7 +470,7 @@ def test_only_the_networks_train_not_the_reference_or_the_scales():
     assert params[0].q_ref is None and params[0].input_scale is None and params[0].output_scale is None
     assert params[1].input_scale is None and params[1].output_scale is None
     n_mlp = sum(x.size for part in learned for x in jax_leaves(part.mlp))
-    assert sum(x.size for x in jax_leaves(params)) == n_mlp
+    assert sum(x.size for x in jax_leaves(params)) == n_mlp + 6 + 1  # and the output gains (6 DOFs; one for the ropes)
 
 
 def jax_leaves(tree):

@@ -52,6 +52,7 @@ import numpy as np
 from ..model import ForceElement
 from ._drive import WaveDrive
 from ._forward import realised_model, residual
+from ._learned_ropes import GAIN_RATE
 from ._regress import R2_NAMED, name_force, per_run_consistency, stlsq
 
 __all__ = ["LearnedForce", "LearnedResult", "learned_correction", "learned_force", "stlsq", "R2_NAMED"]
@@ -66,13 +67,15 @@ OUTPUT_SCALE = (1e-3, 1e-3, 1e-3, 1e-5, 1e-5, 1e-5)
 class LearnedForce(ForceElement):
     """The neural force term (module doc).
 
-    Attributes: mlp; q_ref (nb, 6) base static equilibrium [m, rad]; input_scale (15,); output_scale (6,); drive.
+    Attributes: mlp; q_ref (nb, 6) base static equilibrium [m, rad]; input_scale (15,); output_scale (6,); log_gain
+    (6,), trained (outputs scaled by output_scale exp(GAIN_RATE log_gain)); drive.
     """
 
     mlp: eqx.nn.MLP
     q_ref: jnp.ndarray
     input_scale: jnp.ndarray
     output_scale: jnp.ndarray
+    log_gain: jnp.ndarray
     drive: WaveDrive | None = None
 
     def features(self, t, q, v, model):
@@ -83,7 +86,7 @@ class LearnedForce(ForceElement):
 
     def raw(self, t, q, v, model):
         """The learned generalised force (nb, 6) [N, N m]."""
-        return jax.vmap(self.mlp)(self.features(t, q, v, model)) * self.output_scale
+        return jax.vmap(self.mlp)(self.features(t, q, v, model)) * self.output_scale * jnp.exp(GAIN_RATE * self.log_gain)
 
     def __call__(self, t, q, v, state, model):
         return self.raw(t, q, v, model), None
@@ -97,7 +100,7 @@ def learned_force(n_bodies: int = 6, q_ref=None, *, width: int = 16, depth: int 
                       (jnp.zeros_like(last.weight), jnp.zeros_like(last.bias)))
     q_ref = jnp.zeros((n_bodies, 6)) if q_ref is None else jnp.asarray(q_ref)
     return LearnedForce(name="learned", mlp=mlp, q_ref=q_ref, input_scale=jnp.asarray(INPUT_SCALE),
-                        output_scale=jnp.asarray(OUTPUT_SCALE))
+                        output_scale=jnp.asarray(OUTPUT_SCALE), log_gain=jnp.zeros(6))
 
 
 def _with_learned(u, kernel, learned, drive):
@@ -257,13 +260,14 @@ DIVERGED = 10.0
 
 
 def _trainable(learned):
-    """Filter spec of the learned terms: only the networks' weights and biases train. The float term's reference
-    equilibrium and both terms' input and output scales are arrays too, and Adam's unit-size steps would move them
-    by centimetres and flip their signs."""
+    """Filter spec of the learned terms: only the networks' weights and biases and the output gains train. The float
+    term's reference equilibrium and both terms' input and output scales are arrays too, and Adam's unit-size steps
+    would move them by centimetres and flip their signs."""
     spec = jax.tree.map(lambda _: False, learned)
     for i, part in enumerate(learned):
         if part is not None:
-            spec = eqx.tree_at(lambda s, i=i: s[i].mlp, spec, jax.tree.map(eqx.is_inexact_array, part.mlp))
+            spec = eqx.tree_at(lambda s, i=i: (s[i].mlp, s[i].log_gain), spec,
+                               (jax.tree.map(eqx.is_inexact_array, part.mlp), True))
     return spec
 
 
@@ -362,12 +366,9 @@ def learned_correction(problem, current, held, *, width: int = 16, depth: int = 
     silenced: the part that alone closes more of the gap is the one named first (``primary``), and ``part_gap``
     gives each part's own fraction of the gap closed.
 
-    Args:
-        clip: gradient global-norm limit (on the normalised loss); ridge: weight of the force penalty;
-        validation: fraction at the end of every training record held back for early stopping; patience: steps
-        without a better validation loss before stopping; noise_floor: for the fraction of the gap closed;
-        connectors: add the per-rope term.
-    """
+    Args: clip: gradient global-norm limit (on the normalised loss); ridge: weight of the force penalty; validation:
+        fraction at the end of every training record held back for early stopping; patience: steps without a better
+        validation loss before stopping; noise_floor: for the gap closed; connectors: add the per-rope term."""
     from ._described import check_description, description_sentence
     from ._learned_ropes import name_tension, rope_columns
 

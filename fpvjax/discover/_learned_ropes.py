@@ -41,6 +41,10 @@ __all__ = ["LearnedRopeTension", "ROPE_KINDS", "learned_rope_tension", "name_ten
 
 #: Typical size of the learned extra tension [N].
 TENSION_SCALE = 1e-3
+#: The learned terms' output gains are exp(GAIN_RATE g) with g trained: one Adam step (about the learning rate,
+#: 0.01) changes a gain by 10 %, so a term can reach a load several times its typical size within its training
+#: steps, which its last layer alone (weights of order one) does not.
+GAIN_RATE = 10.0
 #: The connector's terms: kind -> (what it is, coefficient unit).
 ROPE_KINDS = {
     "taut": ("a steady extra tension while taut", "N"),
@@ -62,12 +66,18 @@ def rope_state(q, v, model):
 class LearnedRopeTension(ForceElement):
     """The learned extra tension of every rope (module doc).
 
-    Attributes: mlp; input_scale (3,) extension [m], rate [m/s], tension [N]; output_scale [N].
+    Attributes: mlp; input_scale (3,) extension [m], rate [m/s], tension [N]; output_scale [N]; log_gain (trained:
+    the output is scaled by output_scale exp(GAIN_RATE log_gain)).
     """
 
     mlp: eqx.nn.MLP
     input_scale: jnp.ndarray
     output_scale: jnp.ndarray
+    log_gain: jnp.ndarray
+
+    @property
+    def scale(self):
+        return self.output_scale * jnp.exp(GAIN_RATE * self.log_gain)
 
     def features(self, q, v, model):
         _, x, rate, tension, taut, unit, ra, rb = rope_state(q, v, model)
@@ -77,17 +87,17 @@ class LearnedRopeTension(ForceElement):
 
     def raw(self, t, q, v, model):
         """The learned extra tension (nr,) [N]."""
-        return jax.vmap(self.mlp)(self.features(q, v, model)[0])[:, 0] * self.output_scale
+        return jax.vmap(self.mlp)(self.features(q, v, model)[0])[:, 0] * self.scale
 
     def __call__(self, t, q, v, state, model):
         feats, _, unit, ra, rb = self.features(q, v, model)
-        dt = jax.vmap(self.mlp)(feats)[:, 0] * self.output_scale
+        dt = jax.vmap(self.mlp)(feats)[:, 0] * self.scale
         return model.element("ropes").end_loads(dt[:, None] * unit, ra, rb, model.n_bodies), None
 
     def outputs(self, t, q, v, state, model):
         ropes = model.element("ropes")
         feats, tension, *_ = self.features(q, v, model)
-        total = tension + jax.vmap(self.mlp)(feats)[:, 0] * self.output_scale
+        total = tension + jax.vmap(self.mlp)(feats)[:, 0] * self.scale
         return {f"{n}_tension": total[i] for i, n in enumerate(ropes.rope_names)}
 
 
@@ -107,7 +117,7 @@ def learned_rope_tension(n_ropes: int, scales, *, width: int = 16, depth: int = 
     mlp = eqx.tree_at(lambda m: (m.layers[-1].weight, m.layers[-1].bias), mlp,
                       (jnp.zeros_like(last.weight), jnp.zeros_like(last.bias)))
     return LearnedRopeTension(name="learned.ropes", mlp=mlp, input_scale=jnp.asarray(scales, dtype=float),
-                              output_scale=jnp.asarray(TENSION_SCALE))
+                              output_scale=jnp.asarray(TENSION_SCALE), log_gain=jnp.asarray(0.0))
 
 
 def trajectory_scales(model, q, v):
