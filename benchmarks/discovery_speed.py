@@ -37,12 +37,13 @@ def run_mode(mode: str, seed: int, db, array) -> dict:
     from discovery_blind import OUT_CASES, _runs
 
     from fpvjax.discover import DiscoveryProblem, discover
+    from fpvjax.discover._problem import FIT_WIDTH
 
     element, _ = make("wind", array)
     train, hold = _runs({}, OUT_CASES, seed, db, extra=element)
     t0 = time.perf_counter()
     problem = DiscoveryProblem(train, hold, db=db)
-    problem.fit_width = None if mode == "full" else problem.fit_width
+    problem.fit_width = None if mode == "full" else FIT_WIDTH
     result = discover(None, problem=problem)
     wall = time.perf_counter() - t0
     d = result.to_dict()

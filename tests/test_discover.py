@@ -442,6 +442,7 @@ def test_a_fits_narrow_sensitivity_equals_the_full_jacobians_columns(db):
 
     tr, _ = scenario({"drag_surge": {"drag_coefficient": 1.0}}, db, seed=2, train=TRAIN[:1], holdout=())
     problem = DiscoveryProblem(tr, candidates=CANDIDATES[:4], db=db)
+    problem.fit_width = FIT_WIDTH  # opt in (off by default until benchmarked)
     assert problem.n_params > FIT_WIDTH
     x = problem.x0()
     x[problem.candidate_index["drag_surge"][0]] = 0.7

@@ -259,25 +259,26 @@ class LearnedResult:
 DIVERGED = 10.0
 
 
-def _trainable(learned):
-    """Filter spec of the learned terms: only the networks' weights and biases and the output gains train. The float
-    term's reference equilibrium and both terms' input and output scales are arrays too, and Adam's unit-size steps
-    would move them by centimetres and flip their signs."""
+def _trainable(learned, parts=(0, 1)):
+    """Filter spec of the learned terms ``parts`` (0: floats, 1: ropes): only their networks' weights and biases and
+    their output gains train. The float term's reference equilibrium and both terms' input and output scales are
+    arrays too, and Adam's unit-size steps would move them by centimetres and flip their signs."""
     spec = jax.tree.map(lambda _: False, learned)
     for i, part in enumerate(learned):
-        if part is not None:
+        if part is not None and i in parts:
             spec = eqx.tree_at(lambda s, i=i: (s[i].mlp, s[i].log_gain), spec,
                                (jax.tree.map(eqx.is_inexact_array, part.mlp), True))
     return spec
 
 
-def _train(problem, current, learned, *, steps, learning_rate, clip, ridge, validation, patience, progress):
-    """Adam behind clipping, early-stopped on the held-back end of every training record (module doc)."""
+def _train(problem, current, learned, *, steps, learning_rate, clip, ridge, validation, patience, progress, parts=(0, 1)):
+    """Adam behind clipping, early-stopped on the held-back end of every training record (module doc); only the
+    terms ``parts`` train."""
     import optax
     from tqdm import tqdm
 
     u = jnp.asarray(current.x[: problem.n_params])
-    params, static = eqx.partition(learned, _trainable(learned))
+    params, static = eqx.partition(learned, _trainable(learned, parts))
     splits = {k: float(problem.kernels[k].duration) * (1.0 - validation) for k in problem.train_runs}
     make = lambda lr: optax.chain(optax.clip_by_global_norm(clip), optax.adam(lr))  # noqa: E731
     opt = make(learning_rate)
@@ -340,20 +341,6 @@ def _heldout(problem, held, u, learned):
     return math.sqrt(total) if problem.holdout_runs else math.nan
 
 
-def _rope_part(problem, u, q_ref, *, width, depth, seed):
-    """The neutral rope term, its inputs scaled by the ropes' signals along the current model's first training run
-    (None when the model has no ropes)."""
-    from ._learned_ropes import learned_rope_tension, trajectory_scales
-
-    if not any(e.name == "ropes" for e in problem.base_model.forces):
-        return None
-    k0 = problem.train_runs[0]
-    neutral = (learned_force(problem.base_model.n_bodies, q_ref, width=width, depth=depth, seed=seed), None)
-    _, q, v, _, _, model = _trajectory(u, problem.kernels[k0], neutral, problem.drives[k0])
-    scales = trajectory_scales(model, q, v)
-    return learned_rope_tension(len(model.element("ropes").rope_names), scales, width=width, depth=depth, seed=seed + 1)
-
-
 def learned_correction(problem, current, held, *, width: int = 16, depth: int = 2, steps: int = 80,
                        learning_rate: float = 1e-2, clip: float = 1.0, ridge: float = 1e-4, validation: float = 0.25,
                        patience: int = 10, seed: int = 0, noise_floor: float | None = None, connectors: bool = True,
@@ -362,24 +349,27 @@ def learned_correction(problem, current, held, *, width: int = 16, depth: int = 
     (module doc).
 
     The terms are the per-float force and, when the model has ropes and ``connectors``, the per-rope extra tension
-    (:mod:`fpvjax.discover._learned_ropes`), trained together. Each is then evaluated held out alone, the other
-    silenced: the part that alone closes more of the gap is the one named first (``primary``), and ``part_gap``
-    gives each part's own fraction of the gap closed.
+    (:mod:`fpvjax.discover._learned_ropes`), each trained alone with the other neutral and evaluated held out: the
+    one that closes more of the gap is the learned correction, and the one named (``primary``); ``part_gap``
+    gives each term's own fraction of the gap closed.
 
     Args: clip: gradient global-norm limit (on the normalised loss); ridge: weight of the force penalty; validation:
         fraction at the end of every training record held back for early stopping; patience: steps without a better
         validation loss before stopping; noise_floor: for the gap closed; connectors: add the per-rope term."""
     from ._described import check_description, description_sentence
-    from ._learned_ropes import name_tension, rope_columns
+    from ._learned_ropes import name_tension, rope_columns, rope_part
 
     u = jnp.asarray(current.x[: problem.n_params])
     k0 = problem.train_runs[0]
     q_ref = _base_equilibrium(u, problem.kernels[k0])
-    ropes = _rope_part(problem, u, q_ref, width=width, depth=depth, seed=seed) if connectors else None
-    learned = (learned_force(problem.base_model.n_bodies, q_ref, width=width, depth=depth, seed=seed), ropes)
-    learned, history, vhistory, stopped = _train(problem, current, learned, steps=steps, learning_rate=learning_rate,
-                                                 clip=clip, ridge=ridge, validation=validation, patience=patience,
-                                                 progress=progress)
+    ropes = rope_part(problem, u, q_ref, width=width, depth=depth, seed=seed) if connectors else None
+    body = learned_force(problem.base_model.n_bodies, q_ref, width=width, depth=depth, seed=seed)
+    kw = dict(steps=steps, learning_rate=learning_rate, clip=clip, ridge=ridge, validation=validation,
+              patience=patience, progress=progress)
+    # Each term trained alone, the other neutral: trained together, the rope term took part of the steady wind's
+    # gain and the float term found a fifth of its load (31 % of the gap closed, against 99 % alone).
+    learned, history, vhistory, stopped = _train(problem, current, (body, None if ropes is None else _silenced(ropes)),
+                                                 parts=(0,), **kw)
     before = held.error if held is not None else math.nan
     after = _heldout(problem, held, u, learned) if held is not None else math.nan
     floor = math.nan if noise_floor is None else float(noise_floor)
@@ -387,10 +377,13 @@ def learned_correction(problem, current, held, *, width: int = 16, depth: int = 
     def gap_of(err):
         return (before - err) / (before - floor) if math.isfinite(floor) and before > floor else 0.0
 
-    part_gap = {} if learned[1] is None or held is None else {
-        "floats": gap_of(_heldout(problem, held, u, (learned[0], _silenced(learned[1])))),
-        "ropes": gap_of(_heldout(problem, held, u, (_silenced(learned[0]), learned[1])))}
-    primary = "ropes" if part_gap and part_gap["ropes"] > part_gap["floats"] else "floats"
+    part_gap, primary = {}, "floats"
+    if ropes is not None and held is not None:
+        alone, h2, v2, s2 = _train(problem, current, (_silenced(body), ropes), parts=(1,), **kw)
+        after_ropes = _heldout(problem, held, u, alone)
+        part_gap = {"floats": gap_of(after), "ropes": gap_of(after_ropes)}
+        if part_gap["ropes"] > part_gap["floats"]:
+            primary, learned, after, history, vhistory, stopped = "ropes", alone, after_ropes, h2, v2, s2
     per_run, rope_runs = [], []  # per training run: (force, library, generic, DOF of each row); (dT, rope columns)
     qs, vs = [], []  # the training runs' states
     for k in problem.train_runs:
@@ -417,7 +410,7 @@ def learned_correction(problem, current, held, *, width: int = 16, depth: int = 
     if math.isfinite(floor):
         text += f", {100 * gap:.0f} % of the gap to the noise floor {floor:.3g} closed"
     if part_gap:
-        text += (f"; alone, the rope term closes {100 * part_gap['ropes']:.0f} % and the float term "
+        text += (f"; trained alone, the rope term closes {100 * part_gap['ropes']:.0f} % and the float term "
                  f"{100 * part_gap['floats']:.0f} %")
     if named["named"] and primary == "floats":
         summary = (f"The learned correction ({text}) is explained by the library: {named['named'].split(' (')[0]} "

@@ -134,7 +134,9 @@ class DiscoveryProblem:
         self.basis = jnp.eye(self.n_params)
         self.n_jacobian = 0
         self.n_tangents = 0
-        self.fit_width = FIT_WIDTH  # None: every evaluation along every entry (the benchmark's "before")
+        # A fit's sensitivities along its freed entries only (FIT_WIDTH columns): off (None) until
+        # benchmarks/discovery_speed.py has measured it against every evaluation along every entry.
+        self.fit_width = None
         self._cache: dict = {}
         LOG.info("discovery problem: %d training and %d held-out runs; base fit %s; candidates %s", sum(self.is_train),
                  len(self.preps) - sum(self.is_train), fit, self.candidates)
