@@ -58,12 +58,14 @@ def _scenario(name, db, array, seed=0):
 @pytest.mark.parametrize("name", ["wind", "rope_lengths", "rope_hysteresis", "reflection", "sum_frequency",
                                   "turning_current"])
 def test_out_of_library_truth(db, array, name):
-    """No library effect outside its range is ever accepted; the learned correction runs without a NaN.  (The
-    issue's counts - at least half the gap closed and the right DOF and kind in four of six - are over the six
-    truths together: the table in docs/discovery-honesty.md.)"""
+    """No library effect outside its range is ever accepted; the learned correction runs without a NaN; and what
+    it names is right or nothing is named: a description whose terms, simulated alone, close half the learned
+    correction's gap names the truth's DOF.  (The issue's counts - at least half the gap closed and the right DOF
+    and kind in four of six - are over the six truths together: the table in docs/discovery-honesty.md.)"""
     e = _scenario(name, db, array)
     assert e["accepted_in_range"], e
     assert e["training_loss_finite"], e
+    assert not e["description_holds"] or e["right_dof"], (e["top_term"], e["description"])
     print(name, e["accepted"], e["learned_gap_closed"], e["top_term"], e["right_dof"], e["right_kind"])
 
 
