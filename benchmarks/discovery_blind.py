@@ -113,7 +113,9 @@ def run_scenario(name: str, seed: int, db, array, learned_steps: int) -> dict:
         # (of the rope term when it alone closes more of the gap than the float term)
         terms = (learned.get("rope_terms", []) if learned.get("primary") == "ropes" else learned["generic_terms"]) \
             if learned else []
-        top = next((t for t in terms if t.get("consistent", True)), None)
+        # and the records see (dropping it from the description loses some of what the description closes)
+        unseen = ((learned or {}).get("description") or {}).get("unseen", [])
+        top = next((t for t in terms if t.get("consistent", True) and t["words"] not in unseen), None)
         entry.update(kind="out-of-library", expect=expect, accepted=result.effects,
                      accepted_in_range=_accepted_in_range(result),
                      learned_gap_closed=learned["gap_closed"] if learned else None,

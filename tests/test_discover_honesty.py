@@ -558,3 +558,25 @@ def test_the_described_terms_as_elements_reproduce_the_loads_they_name(db, array
         ot, od = truth.outputs(0.0, q, v, None, model), described.outputs(0.0, q, v, None, model)
         for k in ot:
             assert float(od[k]) == pytest.approx(float(ot[k]), rel=1e-12, abs=1e-18)
+
+
+def test_a_named_term_the_records_do_not_see_is_found_by_dropping_it():
+    """Each named term's part is what the description loses without it: with the wind's steady surge and pitch
+    closing 60 % and 35 % of the gap and a steady heave closing none (it only sinks the floats), the heave term's
+    part is zero and it alone is unseen; a single term's part is the whole closure (no extra simulation)."""
+    from fpvjax.discover._described import SEEN, term_parts
+
+    share = {"surge": 0.60, "pitch": 0.35, "heave": 0.0}
+    calls = []
+
+    def closed_of(some):
+        calls.append(len(some))
+        return sum(share[t["dof"]] for t in some)
+
+    terms = [{"dof": d} for d in ("pitch", "surge", "heave")]
+    closed, parts = term_parts(terms, closed_of)
+    assert closed == pytest.approx(0.95) and parts == pytest.approx([0.35, 0.60, 0.0])
+    assert calls == [3, 2, 2, 2]
+    assert [t["dof"] for t, p in zip(terms, parts) if p < SEEN * closed] == ["heave"]
+    calls.clear()
+    assert term_parts(terms[:1], closed_of) == (pytest.approx(0.35), [pytest.approx(0.35)]) and calls == [1]

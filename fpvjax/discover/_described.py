@@ -10,6 +10,13 @@ with them in place of the learned correction. The description *holds* when it cl
 :data:`HOLDS` of the gap the learned correction closed; otherwise nothing is named ("the named terms
 alone close 3 % of the gap, the learned correction 57 %: the missing effect is not identified").
 
+A description that holds can still carry a term the records do not see: the regression splits the
+learned force into terms by their share of it, not by what the records respond to. So each named term
+is also dropped in turn; a term without which the others still close all but :data:`SEEN` of the
+description's closure is reported as not seen by the records, and is not named (the wind's truth has no
+heave, but a steady heave force of 0.4 mN per float only sinks the floats, which the zeroed motion
+channels cannot see).
+
 :class:`FloatTerms` carries the per-float generic terms (one coefficient per kind and DOF, the same for
 every float, as the regression fits them); :class:`RopeTerms` the per-rope connector terms.
 """
@@ -26,10 +33,12 @@ from ..model import ForceElement
 from ..model._ropes import smooth_ramp
 from ._drive import WaveDrive
 
-__all__ = ["FLOAT_KINDS", "HOLDS", "FloatTerms", "RopeTerms", "float_terms", "rope_terms"]
+__all__ = ["FLOAT_KINDS", "HOLDS", "SEEN", "FloatTerms", "RopeTerms", "float_terms", "rope_terms", "term_parts"]
 
 #: The description holds when it closes at least this fraction of the gap the learned correction closed.
 HOLDS = 0.5
+#: A named term is seen by the records when dropping it loses at least this fraction of the description's closure.
+SEEN = 0.05
 #: The per-float generic kinds, in the order of :class:`FloatTerms`'s coefficient rows.
 FLOAT_KINDS = ("constant", "x", "v", "v|v|", "x^3", "tanh(v/v0)", "u_x u_z")
 _DOFS = ("surge", "sway", "heave", "roll", "pitch", "yaw")
@@ -141,23 +150,46 @@ def rate_scale(model, qs, vs):
     return float(np.mean([0.1 * float(np.std(rope_signals(model, q, v)[1])) + 1e-12 for q, v in zip(qs, vs)]))
 
 
+def term_parts(terms, closed_of) -> tuple[float, list[float]]:
+    """The description's closure and each term's part in it: ``closed_of(all terms)`` and, per term, that minus
+    ``closed_of(the others)`` (one simulation per term; none for a single term, whose part is the whole)."""
+    closed = float(closed_of(terms))
+    if len(terms) < 2:
+        return closed, [closed] * len(terms)
+    return closed, [closed - float(closed_of([u for j, u in enumerate(terms) if j != i])) for i in range(len(terms))]
+
+
 def check_description(problem, held, u, terms, *, ropes: bool, q_ref, model, qs, vs, gap_of, gap: float) -> dict:
-    """Simulate the named ``terms`` alone (module doc): ``{"terms": [words], "gap_closed", "holds"}``.
+    """Simulate the named ``terms`` alone and each dropped in turn (module doc):
+    ``{"terms": [words], "gap_closed", "holds", "parts": [per term], "unseen": [words]}``.
 
     Args:
         terms: the named terms (per-float generic ones, or rope ones when ``ropes``); model, qs, vs: a trained
             model and the training runs' states (for the terms' ``v0``); gap_of: held-out error -> fraction of the
             gap closed; gap: the learned correction's own fraction.
     """
+    words = [t["words"] for t in terms]
     if not terms or held is None:
-        return {"terms": [t["words"] for t in terms], "gap_closed": math.nan, "holds": False}
+        return {"terms": words, "gap_closed": math.nan, "holds": False, "parts": [], "unseen": []}
     if ropes:
-        element = rope_terms(terms, len(model.element("ropes").rope_names), rate_scale(model, qs, vs))
+        nr, v0 = len(model.element("ropes").rope_names), rate_scale(model, qs, vs)
+
+        def element(some):
+            return rope_terms(some, nr, v0)
     else:
-        element = float_terms(terms, q_ref, v_scales(vs))
-    closed = gap_of(described_heldout(problem, held, u, lambda drive: (bind(element, drive),)))
-    return {"terms": [t["words"] for t in terms], "gap_closed": float(closed),
-            "holds": bool(gap > 0 and closed >= HOLDS * gap)}
+        v0 = v_scales(vs)
+
+        def element(some):
+            return float_terms(some, q_ref, v0)
+
+    def closed_of(some):
+        e = element(some)
+        return gap_of(described_heldout(problem, held, u, lambda drive: (bind(e, drive),)))
+
+    closed, parts = term_parts(terms, closed_of)
+    holds = bool(gap > 0 and closed >= HOLDS * gap)
+    unseen = [w for w, p in zip(words, parts) if holds and p < SEEN * closed]
+    return {"terms": words, "gap_closed": closed, "holds": holds, "parts": parts, "unseen": unseen}
 
 
 def description_sentence(d: dict, gap: float) -> str:
@@ -165,6 +197,10 @@ def description_sentence(d: dict, gap: float) -> str:
     if not d["terms"] or not math.isfinite(d["gap_closed"]):
         return ""
     if d["holds"]:
-        return f" Simulated alone, the named terms close {100 * d['gap_closed']:.0f} % of the gap."
+        text = f" Simulated alone, the named terms close {100 * d['gap_closed']:.0f} % of the gap."
+        if d.get("unseen"):
+            text += (f" The records do not see {' or '.join(d['unseen'])} (the others close as much without it), "
+                     f"so it is not named.")
+        return text
     return (f" Simulated alone, the named terms close {100 * d['gap_closed']:.0f} % of the gap (the learned correction "
             f"{100 * gap:.0f} %), so they do not describe it: the missing effect is not identified.")

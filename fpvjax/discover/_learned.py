@@ -432,7 +432,7 @@ def learned_correction(problem, current, held, *, width: int = 16, depth: int = 
         if named["library_r2"] >= R2_NAMED and not named["library_consistent"]:
             summary += " The library's coefficients differ between the training runs, so it is not named."
     library_named = bool(named["named"]) and primary == "floats"
-    description = {"terms": [], "gap_closed": math.nan, "holds": False}
+    description = {"terms": [], "gap_closed": math.nan, "holds": False, "parts": [], "unseen": []}
     if not library_named:  # the named terms, simulated alone (module doc of ._described)
         description = check_description(problem, held, u, chosen, ropes=primary == "ropes", q_ref=q_ref, model=model,
                                         qs=qs, vs=vs, gap_of=gap_of, gap=gap)
