@@ -232,13 +232,19 @@ def write_docs(data: dict) -> None:
 
 
 def _commit() -> str:
+    """The checkout's commit when the run starts (its code is imported then), marked ``+dirty`` when the code it runs
+    (fpvjax/, benchmarks/ but the results, tests/) has uncommitted changes."""
     import subprocess
 
+    def git(*args):
+        return subprocess.run(["git", *args], cwd=ROOT, capture_output=True, text=True, check=False).stdout.strip()
+
     try:
-        return subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True, text=True,
-                              check=False).stdout.strip()
+        head = git("rev-parse", "--short", "HEAD")
+        dirty = git("status", "--porcelain", "--", "fpvjax", "benchmarks", "tests", ":!benchmarks/results")
     except OSError:
         return "?"
+    return head + ("+dirty" if dirty else "")
 
 
 def main(argv=None) -> int:
@@ -268,12 +274,13 @@ def main(argv=None) -> int:
 
     array = default_array()
     db = load_database(array)
+    commit = _commit()
     names = args.only.split(",") if args.only else list(OUT_OF_LIBRARY) + list(IN_LIBRARY) + list(ARTIFACTS) + ["no_effect"]
     for seed in (int(s) for s in args.seeds.split(",")):
         for name in names:
             entry = run_scenario(name, seed, db, array, args.learned_steps)
             entry["load_average"] = loadavg()
-            entry["commit"] = _commit()
+            entry["commit"] = commit
             # re-read before writing: another run of this script may have added its rows since this one started
             data = json.loads(RESULTS.read_text()) if RESULTS.exists() else {"runs": {}}
             data["runs"][f"{name}#{seed}"] = entry

@@ -35,8 +35,10 @@ from ._drive import WaveDrive
 
 __all__ = ["FLOAT_KINDS", "HOLDS", "SEEN", "FloatTerms", "RopeTerms", "float_terms", "rope_terms", "term_parts"]
 
-#: The description holds when it closes at least this fraction of the gap the learned correction closed.
-HOLDS = 0.5
+#: The description holds when it closes at least this fraction of the gap the learned correction closed: the same
+#: 80 % as the R^2 the library must explain before it is named (a steady pitch moment standing in for a hysteretic
+#: rope damping closed 48 % of the gap where the learned correction closed 67 %).
+HOLDS = 0.8
 #: A named term is seen by the records when dropping it loses at least this fraction of the description's closure.
 SEEN = 0.05
 #: The per-float generic kinds, in the order of :class:`FloatTerms`'s coefficient rows.
