@@ -170,16 +170,7 @@ def table(data: dict) -> str:
     for key in sorted(data["runs"], key=_run_order):
         e = data["runs"][key]
         if e["kind"] == "out-of-library":
-            gap = e["learned_gap_closed"]
-            top = e['top_term']['words'] if e['top_term'] else '-'
-            verdict = (f"learned: {100 * gap:.0f} % of gap; top term {top}; "
-                       f"DOF {'right' if e['right_dof'] else 'wrong'}, kind {'right' if e['right_kind'] else 'wrong'}"
-                       if gap is not None else e["learned_summary"])
-            d = e.get("description")
-            if gap is not None and d is not None:  # rows recorded before the description check have none
-                closed = d.get("gap_closed")
-                verdict += (f"; alone it closes {100 * closed:.0f} %: " if closed is not None and closed == closed else "; ") + \
-                    ("named" if e.get("description_holds") else "not named (not identified)")
+            verdict = _out_verdict(e)
         elif e["kind"] == "no-effect":
             verdict = "nothing added" if not e["accepted"] else f"FALSE: {e['accepted']}"
         else:
@@ -192,9 +183,38 @@ def table(data: dict) -> str:
         lines.append(f"| {e['scenario']} | {e['kind']} | {e['seed']} | {', '.join(e['accepted']) or 'none'} | "
                      f"{'yes' if e['accepted_in_range'] else 'NO'} | {e['base_heldout']:.3g} -> {e['final_heldout']:.3g} "
                      f"({e['noise_floor']:.3g}) | {verdict} | {e['seconds_discovery']:.0f} ({e.get('load_average', '?')}) |")
-    notes = [f"- {data['runs'][k]['scenario']} (seed {data['runs'][k]['seed']}): {data['runs'][k]['learned_summary']}"
-             for k in sorted(data["runs"], key=_run_order) if data["runs"][k]["kind"] == "out-of-library"]
+    outs = [data["runs"][k] for k in sorted(data["runs"], key=_run_order) if data["runs"][k]["kind"] == "out-of-library"]
+    notes = [f"- {e['scenario']} (seed {e['seed']}): {e['learned_summary']}" for e in outs]
+    if outs:
+        half = sum(1 for e in outs if (e["learned_gap_closed"] or 0) >= 0.5)
+        named = [e for e in outs if e.get("description_holds")]
+        right = sum(1 for e in named if e["right_dof"] and e["right_kind"])
+        notes = [f"Out-of-library runs: {len(outs)}; the learned correction closes at least half of the gap in {half}; "
+                 f"a description is named in {len(named)}, with the truth's DOF and kind in {right} and wrongly in "
+                 f"{len(named) - right}; nothing is named in {len(outs) - len(named)}.", ""] + notes
     return "\n".join(lines + ([""] + notes if notes else []))
+
+
+def _out_verdict(e: dict) -> str:
+    """An out-of-library row's verdict: the learned correction's share of the gap, then what is named (only a
+    description that holds) and whether it is the truth's DOF and kind."""
+    gap = e["learned_gap_closed"]
+    if gap is None:
+        return e["learned_summary"]
+    text = f"learned: {100 * gap:.0f} % of gap; "
+    d = e.get("description") or {}
+    closed = d.get("gap_closed")
+    if e.get("description_holds"):
+        top = e["top_term"]["words"] if e["top_term"] else "-"
+        return text + (f"named ({100 * closed:.0f} % alone): {top}; DOF {'right' if e['right_dof'] else 'wrong'}, "
+                       f"kind {'right' if e['right_kind'] else 'wrong'}")
+    if d.get("learned_short"):
+        return text + "not named (the learned correction closed under half)"
+    if not d.get("terms"):
+        return text + "not named (no term holds with one value in every training run)"
+    if closed is not None and closed == closed:
+        return text + f"not named (the named terms alone close {100 * closed:.0f} %)"
+    return text + "not named"
 
 
 def ranges_table() -> str:

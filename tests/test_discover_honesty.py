@@ -580,3 +580,15 @@ def test_a_named_term_the_records_do_not_see_is_found_by_dropping_it():
     assert [t["dof"] for t, p in zip(terms, parts) if p < SEEN * closed] == ["heave"]
     calls.clear()
     assert term_parts(terms[:1], closed_of) == (pytest.approx(0.35), [pytest.approx(0.35)]) and calls == [1]
+
+
+def test_a_learned_correction_that_closed_little_of_the_gap_has_nothing_named():
+    """Below LEARNED_MIN of the gap the named terms are not simulated and not named, whatever they would close (the
+    checker's held-out simulation must not run: problem and model are None here); the summary says why."""
+    from fpvjax.discover._described import LEARNED_MIN, check_description, description_sentence
+
+    terms = [{"kind": "constant", "dof": "surge", "value": 3.8e-4, "words": "a steady surge force of 380 uN per float"}]
+    d = check_description(None, object(), None, terms, ropes=False, q_ref=None, model=None, qs=[], vs=[],
+                          gap_of=lambda e: 1.0, gap=0.06)
+    assert not d["holds"] and d["learned_short"] and d["unseen"] == [] and LEARNED_MIN == 0.5
+    assert "closes 6 % of the gap" in description_sentence(d, 0.06) and "not identified" in description_sentence(d, 0.06)

@@ -33,12 +33,16 @@ from ..model import ForceElement
 from ..model._ropes import smooth_ramp
 from ._drive import WaveDrive
 
-__all__ = ["FLOAT_KINDS", "HOLDS", "SEEN", "FloatTerms", "RopeTerms", "float_terms", "rope_terms", "term_parts"]
+__all__ = ["FLOAT_KINDS", "HOLDS", "LEARNED_MIN", "SEEN", "FloatTerms", "RopeTerms", "float_terms", "rope_terms", "term_parts"]
 
 #: The description holds when it closes at least this fraction of the gap the learned correction closed: the same
 #: 80 % as the R^2 the library must explain before it is named (a steady pitch moment standing in for a hysteretic
 #: rope damping closed 48 % of the gap where the learned correction closed 67 %).
 HOLDS = 0.8
+#: The named terms are checked (and can be named) only when the learned correction itself closed at least this
+#: fraction of the gap: a correction that closed 6 % has not learned the missing effect, and terms that reproduce it
+#: would describe a fraction of it (a steady surge force standing in for a sum-frequency load).
+LEARNED_MIN = 0.5
 #: A named term is seen by the records when dropping it loses at least this fraction of the description's closure.
 SEEN = 0.05
 #: The per-float generic kinds, in the order of :class:`FloatTerms`'s coefficient rows.
@@ -163,7 +167,8 @@ def term_parts(terms, closed_of) -> tuple[float, list[float]]:
 
 def check_description(problem, held, u, terms, *, ropes: bool, q_ref, model, qs, vs, gap_of, gap: float) -> dict:
     """Simulate the named ``terms`` alone and each dropped in turn (module doc):
-    ``{"terms": [words], "gap_closed", "holds", "parts": [per term], "unseen": [words]}``.
+    ``{"terms": [words], "gap_closed", "holds", "parts": [per term], "unseen": [words]}``; nothing is simulated
+    (``gap_closed`` NaN, ``learned_short``) when the learned correction closed less than :data:`LEARNED_MIN`.
 
     Args:
         terms: the named terms (per-float generic ones, or rope ones when ``ropes``); model, qs, vs: a trained
@@ -171,8 +176,9 @@ def check_description(problem, held, u, terms, *, ropes: bool, q_ref, model, qs,
             gap closed; gap: the learned correction's own fraction.
     """
     words = [t["words"] for t in terms]
-    if not terms or held is None:
-        return {"terms": words, "gap_closed": math.nan, "holds": False, "parts": [], "unseen": []}
+    if not terms or held is None or not gap >= LEARNED_MIN:
+        return {"terms": words, "gap_closed": math.nan, "holds": False, "parts": [], "unseen": [],
+                "learned_short": bool(terms and held is not None)}
     if ropes:
         nr, v0 = len(model.element("ropes").rope_names), rate_scale(model, qs, vs)
 
@@ -196,6 +202,9 @@ def check_description(problem, held, u, terms, *, ropes: bool, q_ref, model, qs,
 
 def description_sentence(d: dict, gap: float) -> str:
     """The summary's sentence on the check (empty when nothing was named)."""
+    if d.get("learned_short"):
+        return (f" The learned correction closes {100 * gap:.0f} % of the gap, less than {100 * LEARNED_MIN:.0f} %: it has "
+                f"not learned the missing effect, so its terms are not named and the missing effect is not identified.")
     if not d["terms"] or not math.isfinite(d["gap_closed"]):
         return ""
     if d["holds"]:
