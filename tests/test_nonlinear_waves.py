@@ -514,10 +514,10 @@ def test_quadrature_convergence_in_a_steep_wave():
 
 def test_wave_loads_switch_and_bad_input(array, db):
     """One switch: 'linear' adds nothing, 'nonlinear' the pressure element (blend 1, a named parameter); an
-    unknown setting and a batched command asked for 'nonlinear' are refused with a suggested solution."""
+    unknown setting is refused with a suggested solution; the CLI's --wave-loads gives the same elements."""
     import argparse
 
-    from fpvjax.cli._common import CliError, wave_load_elements_from
+    from fpvjax.cli._common import wave_load_elements_from
     from fpvjax.model import model_parameters, wave_load_elements
 
     assert wave_load_elements(array, "linear") == ()
@@ -525,8 +525,7 @@ def test_wave_loads_switch_and_bad_input(array, db):
     assert element.name == "wave_loads.pressure" and float(element.blend) == 1.0
     with pytest.raises(ValueError, match="Suggested solution: use one of"):
         wave_load_elements(array, "second-order")
-    args = argparse.Namespace(wave_loads="nonlinear", wave_loads_supported=False)
-    with pytest.raises(CliError, match="Suggested solution"):
-        wave_load_elements_from(args, array)
+    (cli_element,) = wave_load_elements_from(argparse.Namespace(wave_loads="nonlinear"), array)
+    assert cli_element.name == "wave_loads.pressure"
     model = assemble(array, db, forces=(element,))
     assert "wave_loads.pressure.blend" in model_parameters(model)

@@ -47,6 +47,9 @@ def calibrate(runs, fit, *, method: str = "lm", progress: bool = False, measure_
 
     Problem arguments (see :class:`CalibrationProblem`):
         array, model, db, mooring: the calibration model (default: the reference 3x2, quasi-static lines).
+        wave_loads: ``"linear"`` (default), ``"nonlinear"`` or ``"nonlinear-phase"`` for the default model
+            (:func:`fpvjax.model.wave_load_elements`); every run's wave field is bound into the nonlinear elements of
+            the model, given or default.
         params: fixed values {name: SI} on top of each run's case reference parameters.
         initial, bounds, transforms, scales: per fitted name: start value, (lower, upper),
             ``"log"``/``"linear"`` (see :mod:`fpvjax.fit._transforms`), linear scale.

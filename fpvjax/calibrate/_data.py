@@ -16,12 +16,16 @@ import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import jax
 import numpy as np
 
 from ..array import DOF_NAMES
 from ..cases import CaseError, LoadCase, load_case
 from ..io import Run, read_run
 from ..fit import CalibrationError
+
+#: The calibration's loss kinds.
+LOSSES = ("time", "spectral", "statistics")
 
 LOG = logging.getLogger("fpvjax.calibrate")
 
@@ -276,3 +280,45 @@ def prepare_run(label: str, run: Run, base_model, *, params=None, channels=None,
         raise CalibrationError(f"run {label!r}: no usable channel with a weight > 0 for the loss.")
     prep.channels, prep.excluded = tuple(kept), tuple(excluded)
     return prep
+
+
+def _loss_weights(loss) -> tuple:
+    items = {loss: 1.0} if isinstance(loss, str) else dict(loss)
+    for kind, w in items.items():
+        if kind not in LOSSES:
+            raise CalibrationError(f"unknown loss {kind!r}; use one of {LOSSES} (or a dict of them with weights).")
+        if not (isinstance(w, (int, float)) and math.isfinite(w) and w >= 0):
+            raise CalibrationError(f"loss weight of {kind!r} must be a finite number >= 0, got {w!r}.")
+    items = tuple((k, float(w)) for k, w in items.items() if w > 0)
+    if not items:
+        raise CalibrationError("every loss weight is 0: nothing to fit.")
+    return items
+
+
+def _per_run(value, label: str, index: int, what: str):
+    if isinstance(value, dict):
+        return value.get(label, value.get(index))
+    if isinstance(value, (list, tuple)) and not isinstance(value, str):
+        if len(value) <= index:
+            raise CalibrationError(f"{what} has {len(value)} entries for more runs; give one per run or a dict by label.")
+        return value[index]
+    return value
+
+
+def streams_of(prep) -> tuple:
+    """The run's fitted channels partitioned by identical sample times: ((names...), ...) in channel order."""
+    out: list[list[str]] = []
+    for c in prep.channels:
+        for members in out:
+            if np.array_equal(prep.t[members[0]], prep.t[c]):
+                members.append(c)
+                break
+        else:
+            out.append([c])
+    return tuple(tuple(m) for m in out)
+
+
+def _signature(prep, load):
+    shapes = tuple((names, prep.t[names[0]].size) for names in streams_of(prep))
+    load_sig = None if load is None else (str(jax.tree.structure(load)), tuple(np.shape(x) for x in jax.tree.leaves(load)))
+    return (round(prep.duration, 9), shapes, load_sig)

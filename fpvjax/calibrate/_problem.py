@@ -22,12 +22,11 @@ import numpy as np
 
 from ..model import DEFAULT_MOORING, HarmonicLoad, ParameterError
 from ..sim import SolverSettings
-from ._data import LOG, as_runs, prepare_run
+from ._data import LOG, LOSSES as LOSSES, _loss_weights, _per_run, _signature, as_runs, prepare_run, streams_of
 from ._evaluations import AheadOfTime, Counters
 from ._residuals import Group, group_forward, group_jacobian, group_value_and_grad, welch_amplitude
 from ..fit import DEFAULT_GRID_RATE, TIME_OFFSET_SCALE, CalibrationError, ParameterMap, RunKernel, make_fit_parameters, stack_runs
 
-LOSSES = ("time", "spectral", "statistics")
 #: The calibration's solver settings when none are given.  The simulation's numerical error must sit
 #: well below what the record resolves, or it roughens the loss into local minima a few standard
 #: errors apart that trap the fit (the simulator's default rtol 1e-6 does that on 30 s records;
@@ -54,48 +53,6 @@ def _batched_group_jacobian(us, taus, group):
     return jax.vmap(lambda u, t: group_jacobian(u, t, group))(us, taus)
 
 
-def _loss_weights(loss) -> tuple:
-    items = {loss: 1.0} if isinstance(loss, str) else dict(loss)
-    for kind, w in items.items():
-        if kind not in LOSSES:
-            raise CalibrationError(f"unknown loss {kind!r}; use one of {LOSSES} (or a dict of them with weights).")
-        if not (isinstance(w, (int, float)) and math.isfinite(w) and w >= 0):
-            raise CalibrationError(f"loss weight of {kind!r} must be a finite number >= 0, got {w!r}.")
-    items = tuple((k, float(w)) for k, w in items.items() if w > 0)
-    if not items:
-        raise CalibrationError("every loss weight is 0: nothing to fit.")
-    return items
-
-
-def _per_run(value, label: str, index: int, what: str):
-    if isinstance(value, dict):
-        return value.get(label, value.get(index))
-    if isinstance(value, (list, tuple)) and not isinstance(value, str):
-        if len(value) <= index:
-            raise CalibrationError(f"{what} has {len(value)} entries for more runs; give one per run or a dict by label.")
-        return value[index]
-    return value
-
-
-def streams_of(prep) -> tuple:
-    """The run's fitted channels partitioned by identical sample times: ((names...), ...) in channel order."""
-    out: list[list[str]] = []
-    for c in prep.channels:
-        for members in out:
-            if np.array_equal(prep.t[members[0]], prep.t[c]):
-                members.append(c)
-                break
-        else:
-            out.append([c])
-    return tuple(tuple(m) for m in out)
-
-
-def _signature(prep, load):
-    shapes = tuple((names, prep.t[names[0]].size) for names in streams_of(prep))
-    load_sig = None if load is None else (str(jax.tree.structure(load)), tuple(np.shape(x) for x in jax.tree.leaves(load)))
-    return (round(prep.duration, 9), shapes, load_sig)
-
-
 class CalibrationProblem:
     """The fit of ``fit`` (parameter names) to ``runs``; see :func:`fpvjax.calibrate.calibrate` for the arguments."""
 
@@ -104,7 +61,8 @@ class CalibrationProblem:
     def __init__(self, runs, fit, *, array=None, model=None, db=None, params=None, initial=None, bounds=None, transforms=None,
                  scales=None, channels=None, weights=None, loss="time", t_start=None, t_end=None, fit_time_offset=True,
                  waves=None, cases_file=None, mooring=DEFAULT_MOORING, grid_rate=DEFAULT_GRID_RATE, max_time_offset=0.1,
-                 max_frequency=5.0, settings: SolverSettings | None = None, max_steps: int | None = None):
+                 max_frequency=5.0, settings: SolverSettings | None = None, max_steps: int | None = None,
+                 wave_loads: str = "linear"):
         from ..array import default_array
         from ..hydro import load_database
         from ..sim import case_model
@@ -119,7 +77,15 @@ class CalibrationProblem:
         array = array or default_array()
         if model is None:
             db = db if db is not None else load_database(array)
-            model, db = case_model(array, None, db=db, mooring=mooring)
+            try:
+                model, db = case_model(array, None, db=db, mooring=mooring, wave_loads=wave_loads)
+            except ValueError as err:
+                raise CalibrationError(str(err)) from None
+        elif wave_loads != "linear":
+            raise CalibrationError(f"wave_loads={wave_loads!r} together with model=: a given model's own force elements "
+                                   "decide its wave loads. Suggested solution: add fpvjax.model.wave_load_elements(array, "
+                                   f"{wave_loads!r}) to the model's forces, or leave model= out.")
+        self.array = array
         params = dict(params or {})
         both = sorted(set(params) & set([fit] if isinstance(fit, str) else fit))
         if both:
@@ -145,6 +111,7 @@ class CalibrationProblem:
         self.max_frequency = float(max_frequency)
         if db is None and any(p.wave is not None for p in self.preps):
             db = load_database(array)
+        self._db = db
         self._total_weight = sum(p.weight[c] for p in self.preps for c in p.channels)
         self._all_channels = sorted({c for p in self.preps for c in p.channels})
         loads = [wave_load(p.wave, db, duration=p.duration + 1.0) if p.wave is not None else None for p in self.preps]
@@ -189,7 +156,7 @@ class CalibrationProblem:
         kernels = []
         for p, load in zip(preps, loads):
             kernels.append(RunKernel(
-                model=p.model, load=load, q0=jnp.asarray(p.q0), t=tuple(jnp.asarray(p.t[chans[0]]) for chans in streams),
+                model=self._with_wave_field(p), load=load, q0=jnp.asarray(p.q0), t=tuple(jnp.asarray(p.t[chans[0]]) for chans in streams),
                 y=tuple(jnp.asarray(np.stack([p.y[c] for c in chans])) for chans in streams),
                 a=tuple(jnp.asarray(np.stack([p.mask[c] * math.sqrt(p.weight[c] / (p.mask[c].sum() * W)) / p.scale[c]
                                               for c in chans])) for chans in streams),
@@ -228,6 +195,18 @@ class CalibrationProblem:
                     blocks.append(np.repeat(ids[..., None], 2, axis=-1).ravel())
                 lagged.append(np.full(blocks[-1].size, kind == "time"))
         return group, (np.concatenate(blocks).astype(int), np.concatenate(lagged))
+
+    def _with_wave_field(self, prep):
+        """The run's model with its wave's incident field bound into the nonlinear wave-load elements (unchanged for
+        the linear model and in calm water; :func:`fpvjax.model.bind_wave_field`)."""
+        from ..model import bind_wave_field
+
+        if prep.wave is None:
+            return prep.model
+        try:
+            return bind_wave_field(prep.model, prep.wave, self._db, self.array, prep.duration + 1.0)
+        except ValueError as err:
+            raise CalibrationError(f"run {prep.label!r}: {err}") from None
 
     def _spectral(self, preps, chans, W):
         """Spectral-loss configuration of one stream: (n_window, nperseg, n_bins, rate), ends, measured spectra, weights."""

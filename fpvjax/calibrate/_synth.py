@@ -37,7 +37,7 @@ from ..array import DOF_NAMES, ArrayDefinition, default_array
 from ..cases import DECAY_DAMPING, LoadCase, load_case
 from ..hydro import load_database
 from ..io import Run
-from ..model import DEFAULT_MOORING, model_parameters, set_parameters
+from ..model import DEFAULT_MOORING, bind_wave_field, model_parameters, set_parameters
 from ..sim import SolverSettings, case_model, check_result, default_max_steps
 from ..sim import channels as simulated_channels
 from ..waves import wave_load
@@ -164,6 +164,8 @@ def synthesize(
     offset = _response_lag(rng, time_offset, duration)
     values = {**case.parameters(), **(params or {})}
     model, db = _truth_model(case, array, params, values, model=model, effects=effects, db=db, mooring=mooring)
+    # the nonlinear wave loads read the case's incident field (unbound they would see calm water); linear: unchanged
+    model = bind_wave_field(model, case.wave() if case.is_wave else None, db, array, duration + _margin(offset) + 1.0)
     q0 = offset_array(initial_offset, model.n_bodies)
     channels, channel_attrs = _sampled_truth(model, case, db, q0, duration=duration, offset=offset,
                                              motion_rate=motion_rate, tension_rate=tension_rate,

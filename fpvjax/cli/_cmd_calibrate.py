@@ -38,7 +38,7 @@ def register(sub):
     add_solver_arguments(p, default="dopri8 for regular waves and decays, tsit5 for irregular and measured waves")
     p.add_argument("--report", metavar="DIR", help="write calibration.json and plots (overlays, loss history) into DIR")
     p.add_argument("--json", action="store_true")
-    add_wave_loads_argument(p, supported=False)
+    add_wave_loads_argument(p)
     p.set_defaults(func=run)
 
 
@@ -108,6 +108,7 @@ def run(args):
                        settings=settings if args.solver else None,
                        max_steps=args.solver_max_steps, **options)
     out = result.to_dict()
+    out["wave_loads"] = args.wave_loads
     if report is not None:
         written = write_report(result, report)
         out["report"] = {"json": str(written["json"]), "plots": [str(p) for p in written["plots"]]}

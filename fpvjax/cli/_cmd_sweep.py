@@ -44,7 +44,7 @@ def register(sub):
     p.add_argument("--host-devices", type=int, metavar="N",
                    help="split the CPU into N JAX devices (e.g. 2 on a 2-core machine) and shard the runs over them")
     p.add_argument("--json", action="store_true")
-    add_wave_loads_argument(p, supported=False)
+    add_wave_loads_argument(p)
     p.set_defaults(func=run)
 
 
@@ -163,7 +163,7 @@ def run(args):
                            + f"; case fields: {', '.join(CASE_FIELDS)}.")
         values[name] = parse_values(spec, unit, f"--param {name}")
     settings = solver_settings(args, args.mooring, rtol=args.rtol, atol=args.atol)
-    ds = sweep(model, values, mode="zip" if args.zip else "grid", case=case, duration=args.duration, db=db,
+    ds = sweep(model, values, mode="zip" if args.zip else "grid", case=case, duration=args.duration, db=db, array=array,
                params={**case.parameters(), **fixed}, chunk_size=args.chunk_size, memory_budget_bytes=args.memory_budget,
                keep_series=args.keep_series, progress=not args.json, settings=settings, rope_lengths=args.rope_lengths,
                steps=args.steps)
@@ -171,7 +171,7 @@ def run(args):
     result.update(case=case.name, kind=case.kind, duration_s=ds.attrs["duration_s"],
                   steady_window_s=ds.attrs["steady_window_s"], fixed_parameters={**case.parameters(), **fixed},
                   chunk_size=ds.attrs["chunk_size"], wall_s_including_compile=ds.attrs["wall_s"],
-                  steps=args.steps, devices=json.loads(ds.attrs["devices"]))
+                  steps=args.steps, devices=json.loads(ds.attrs["devices"]), wave_loads=args.wave_loads)
     if out is not None:
         _write_atomic(ds, out)
         result["out"] = str(out)

@@ -70,31 +70,23 @@ def add_model_arguments(p, *, case_required: bool = True):
                    help=f"mooring line model (default {DEFAULT_MOORING}; auto = as the array definition says)")
 
 
-def add_wave_loads_argument(p, *, supported: bool = True, phase: bool = True):
-    """--wave-loads linear|nonlinear|nonlinear-phase (``fpvjax.model.WAVE_LOADS``); ``supported=False`` for a command
-    whose batched kernel cannot bind the incident field yet (the nonlinear settings are then refused by
-    :func:`wave_load_elements_from`); ``phase=False`` for one that binds the field but not the diffraction
-    components (discovery's wave drives: ``nonlinear-phase`` is then not offered)."""
+def add_wave_loads_argument(p, *, phase: bool = True):
+    """--wave-loads linear|nonlinear|nonlinear-phase (``fpvjax.model.WAVE_LOADS``); ``phase=False`` for a command that
+    binds the incident field but not the diffraction components (discovery's wave drives: ``nonlinear-phase`` is then
+    not offered)."""
     from ..model import WAVE_LOADS
 
     p.add_argument("--wave-loads", choices=WAVE_LOADS if phase else WAVE_LOADS[:2], default="linear",
                    help="wave-load model: linear (mean position, default), nonlinear (hydrostatics and Froude-Krylov on "
                         "the floats' instantaneous wetted surface)" + (", or nonlinear-phase (the same with the diffraction "
-                                                                        "load at each float's instantaneous position)" if phase else "")
-                        + ("" if supported else "; nonlinear not available here"))
-    p.set_defaults(wave_loads_supported=supported)
+                                                                        "load at each float's instantaneous position)" if phase else ""))
 
 
 def wave_load_elements_from(args, array) -> tuple:
     """The force elements of ``--wave-loads`` for ``array`` (empty for linear)."""
     from ..model import wave_load_elements
 
-    setting = getattr(args, "wave_loads", "linear")
-    if setting != "linear" and not getattr(args, "wave_loads_supported", True):
-        raise CliError(f"--wave-loads {setting}: this command's batched kernel builds its wave loads per member without "
-                       "the incident field the nonlinear loads need. Suggested solution: use `fpvjax simulate`, `synth` or "
-                       "`reference-study` with --wave-loads nonlinear, or the discovery effect nonlinear_fk.")
-    return wave_load_elements(array, setting)
+    return wave_load_elements(array, getattr(args, "wave_loads", "linear"))
 
 
 def add_solver_arguments(p, *, max_steps_flag: str = "--max-steps", default: str = "tsit5"):

@@ -243,6 +243,12 @@ def bind_wave_field(model, wave, db, array, duration=None):
     return model
 
 
+def unbound_wave_elements(model) -> list[str]:
+    """Names of the model's nonlinear wave-load elements that have no wave field bound (they would see calm water)."""
+    return [e.name for e in model.forces if (isinstance(e, (NonlinearPressure, SplashDrag)) and e.drive is None)
+            or (isinstance(e, DiffractionPhase) and not e.bound)]
+
+
 def warn_wetting(model, t, q, *, deck_threshold: float = 0.01, keel_threshold: float = 0.99):
     """Log a warning naming the float and the first time its deck is overtopped (deck wet fraction above
     ``deck_threshold``) or its keel leaves the water (keel wet fraction below ``keel_threshold``).

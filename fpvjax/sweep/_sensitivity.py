@@ -143,7 +143,7 @@ def sensitivity(model_or_case, statistic, wrt, *, case=None, at: dict | None = N
     from ..model import get_parameter, model_parameters, set_parameters
     from ..sim import SolverSettings, channels, check_result, default_max_steps
     from ..waves import wave_load
-    from ._sweep import _model_and_case
+    from ._sweep import _model_and_case, bind_case_field
 
     model, case, db = _model_and_case(model_or_case, case, array, db, params, mooring)
     wrt = [wrt] if isinstance(wrt, str) else list(wrt)
@@ -154,6 +154,7 @@ def sensitivity(model_or_case, statistic, wrt, *, case=None, at: dict | None = N
     duration = float(case.duration if duration is None else duration) if (case is not None or duration is not None) else None
     if duration is None or not duration > 0:
         raise ValueError("a sensitivity needs duration= [s] > 0 (or a load case).")
+    model = bind_case_field(model, None, case, db, array, duration)
     settings = settings or SolverSettings()
     if settings.adjoint != "recursive":
         raise ValueError("sensitivity uses reverse mode. Suggested solution: SolverSettings(adjoint='recursive').")

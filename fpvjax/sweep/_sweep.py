@@ -63,6 +63,27 @@ def _model_and_case(target, case, array, db, params, mooring):
     return model, case, db
 
 
+def bind_case_field(model, plan, case, db, array, duration: float):
+    """``model`` with the case's incident field bound into its nonlinear wave-load elements (one wave for every
+    member; :func:`fpvjax.model.bind_wave_field`); unchanged for the linear model and in calm water."""
+    from ..array import default_array
+    from ..model._nonlinear_loads import bind_wave_field, unbound_wave_elements
+
+    unbound = unbound_wave_elements(model)
+    if not unbound or case is None or not case.is_wave:
+        return model
+    if plan is not None and plan.case_names:
+        raise ValueError(f"the nonlinear wave loads {unbound} read one incident field, and this sweep varies the wave "
+                         f"({', '.join(plan.case_names)}). Suggested solution: run one sweep per wave, or sweep the wave "
+                         "with the linear wave loads.")
+    array = array or default_array()
+    if len(array.floats) != model.n_bodies:
+        raise ValueError(f"the model has {model.n_bodies} floats and the array {len(array.floats)}: the nonlinear wave "
+                         "loads' incident field is built on the array's floats. Suggested solution: pass array= of the "
+                         "model's array.")
+    return bind_wave_field(model, case.wave(), db, array, duration + 1.0)
+
+
 def _loads(plan, case, db, duration):
     """(loads, load_index): one load for all members, or the distinct loads stacked with each member's index."""
     from ..waves import wave_load
@@ -162,6 +183,7 @@ def sweep(model_or_case, values: dict, *, mode: str = "grid", case=None, duratio
     plan = make_plan(values, mode=mode, parameters=model_parameters(model), case=case)
     duration = _sweep_duration(duration, case, plan)
     _check_members(model, plan)
+    model = bind_case_field(model, plan, case, db, array, duration)
     job, one_load = _make_job(model, plan, case, db, duration, settings=settings, max_steps=max_steps,
                               rope_lengths=rope_lengths, steps=steps, q0=q0, v0=v0, keep_series=keep_series)
     t_start = time.perf_counter()
