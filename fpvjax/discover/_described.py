@@ -72,16 +72,20 @@ class FloatTerms(ForceElement):
 
 class RopeTerms(ForceElement):
     """Per-rope extra tension dT_r = sum_k c_kr column_k(rope r) (:data:`fpvjax.discover._learned_ropes.ROPE_KINDS`),
-    along the rope on both floats and in the rope's tension channel. Attributes: coef (K, nr) [SI]; v0 [m/s]."""
+    along the rope on both floats and in the rope's tension channel. Attributes: coef (K, nr) [SI]; v0 [m/s];
+    ramp_ref (nr,) [m]: the extension column's value at the static equilibrium, taken off while taut
+    (:func:`fpvjax.discover._learned_ropes.rope_columns`)."""
 
     coef: jnp.ndarray
     v0: jnp.ndarray
+    ramp_ref: jnp.ndarray | float = 0.0
 
     def _parts(self, q, v, model):
         from ._learned_ropes import rope_state
 
         ropes, x, rate, tension, taut, unit, ra, rb = rope_state(q, v, model)
-        cols = (taut, smooth_ramp(x, ropes.smoothing), rate * taut, tension * jnp.tanh(rate / self.v0), 1.0 - taut)
+        cols = (taut, smooth_ramp(x, ropes.smoothing) - self.ramp_ref * taut, rate * taut,
+                tension * jnp.tanh(rate / self.v0), 1.0 - taut)
         return ropes, tension, sum(c * col for c, col in zip(self.coef, cols)), unit, ra, rb
 
     def __call__(self, t, q, v, state, model):
@@ -101,14 +105,16 @@ def float_terms(terms, q_ref, v0) -> FloatTerms:
     return FloatTerms(name="described", coef=jnp.asarray(coef), q_ref=jnp.asarray(q_ref), v0=jnp.asarray(v0))
 
 
-def rope_terms(terms, n_ropes: int, v0: float) -> RopeTerms:
-    """The element of the rope terms ``terms`` ([{"kind", "per_rope"}], :func:`._learned_ropes.name_tension`)."""
+def rope_terms(terms, n_ropes: int, v0: float, ramp_ref=0.0) -> RopeTerms:
+    """The element of the rope terms ``terms`` ([{"kind", "per_rope"}], :func:`._learned_ropes.name_tension`);
+    ``ramp_ref`` as :func:`._learned_ropes.rope_columns` took it."""
     from ._learned_ropes import ROPE_KINDS
 
     coef = np.zeros((len(ROPE_KINDS), n_ropes))
     for t in terms:
         coef[list(ROPE_KINDS).index(t["kind"])] += np.asarray(t["per_rope"])
-    return RopeTerms(name="described.ropes", coef=jnp.asarray(coef), v0=jnp.asarray(float(v0)))
+    return RopeTerms(name="described.ropes", coef=jnp.asarray(coef), v0=jnp.asarray(float(v0)),
+                     ramp_ref=jnp.asarray(ramp_ref, dtype=float))
 
 
 @eqx.filter_jit
@@ -180,10 +186,13 @@ def check_description(problem, held, u, terms, *, ropes: bool, q_ref, model, qs,
         return {"terms": words, "gap_closed": math.nan, "holds": False, "parts": [], "unseen": [],
                 "learned_short": bool(terms and held is not None)}
     if ropes:
+        from ._learned_ropes import static_ramp
+
         nr, v0 = len(model.element("ropes").rope_names), rate_scale(model, qs, vs)
+        ramp_ref = static_ramp(model, q_ref)
 
         def element(some):
-            return rope_terms(some, nr, v0)
+            return rope_terms(some, nr, v0, ramp_ref)
     else:
         v0 = v_scales(vs)
 

@@ -357,7 +357,7 @@ def learned_correction(problem, current, held, *, width: int = 16, depth: int = 
         fraction at the end of every training record held back for early stopping; patience: steps without a better
         validation loss before stopping; noise_floor: for the gap closed; connectors: add the per-rope term."""
     from ._described import check_description, description_sentence
-    from ._learned_ropes import name_tension, rope_columns, rope_part
+    from ._learned_ropes import name_tension, rope_columns, rope_part, steady_observation
 
     u = jnp.asarray(current.x[: problem.n_params])
     k0 = problem.train_runs[0]
@@ -394,7 +394,7 @@ def learned_correction(problem, current, held, *, width: int = 16, depth: int = 
                         {key: col.ravel() for key, col in generic.items()},
                         np.broadcast_to(np.arange(6), force.shape).ravel()))
         if dt is not None:
-            rope_runs.append((np.asarray(dt), rope_columns(model, q, v)))
+            rope_runs.append((np.asarray(dt), rope_columns(model, q, v, q_ref)))
     joined_library = {label: (np.concatenate([r[1][label][0] for r in per_run]), rng)
                       for label, (_, rng) in per_run[0][1].items()}
     joined_generic = {key: np.concatenate([r[2][key] for r in per_run]) for key in per_run[0][2]}
@@ -404,7 +404,8 @@ def learned_correction(problem, current, held, *, width: int = 16, depth: int = 
     rope_terms = []
     if rope_runs:
         rm = problem.base_model.element("ropes")
-        rope_terms = name_tension(rope_runs, np.asarray(rm.stiffness), rm.rope_names)
+        observe = steady_observation(realised_model(u, problem.kernels[k0]), q_ref)
+        rope_terms = name_tension(rope_runs, np.asarray(rm.stiffness), rm.rope_names, observe=observe)
     gap = gap_of(after)
     text = f"held-out error {before:.4g} -> {after:.4g}" if held is not None else "no held-out runs"
     if math.isfinite(floor):

@@ -24,6 +24,21 @@ extension, a stiffness error; to the rate while taut, an axial damping; to
 :math:`T \tanh(\dot l / v_0)`, a hysteretic damping that raises the tension while the rope
 stretches and lowers it as much while it relaxes. As for the per-float terms, a term is named
 only if it holds with one value in every training run.
+
+Two things make the per-rope coefficients of a *steady* term ill-posed, and both are taken out before
+runs are compared. First, on a rope taut throughout, the extension is its static value plus a small
+oscillation, so a constant column and the extension column are nearly collinear and each run's refit
+splits a steady tension between them differently; the extension column is therefore taken about the
+rope's static extension (:func:`rope_columns`), and a steady extra tension is the taut term's alone.
+Second, the ropes and the mooring lines form a statically indeterminate network: an extra tension in
+one rope shifts the floats a fraction of a micrometre, and that shift takes most of it back out of that
+rope and puts it into the others. The records see only what is left, :math:`O\,c` (the change of every
+rope's recorded tension at the static equilibrium per unit of each rope's coefficient,
+:func:`steady_observation`); many per-rope coefficients share it (:math:`O` of the reference 3x2 array
+has two singular values near 1, the rest under 0.16). So a steady term's runs are compared on
+:math:`O\,c`, and it is named by the tension change the records see, not by which ropes carry it
+(three ropes 0.05 mm short, 9.15 mN each, change the recorded tensions by at most 1.3 mN, spread over
+sixteen ropes).
 """
 
 from __future__ import annotations
@@ -37,7 +52,8 @@ from ..model import ForceElement
 from ..model._ropes import smooth_ramp, smooth_step
 from ._regress import RUN_SPREAD, _si, stlsq
 
-__all__ = ["LearnedRopeTension", "ROPE_KINDS", "learned_rope_tension", "name_tension", "rope_columns", "rope_signals"]
+__all__ = ["LearnedRopeTension", "ROPE_KINDS", "learned_rope_tension", "name_tension", "rope_columns", "rope_signals",
+           "static_ramp", "steady_observation"]
 
 #: Typical size of the learned extra tension [N].
 TENSION_SCALE = 1e-3
@@ -126,15 +142,53 @@ def trajectory_scales(model, q, v):
     return [max(float(np.std(x)), 1e-9), max(float(np.std(rate)), 1e-9), max(float(np.std(tension)), 1e-6)]
 
 
-def rope_columns(model, q, v):
+def static_ramp(model, q_ref):
+    """(nr,) the extension column's value (the smoothed extension beyond the unstretched length) at coordinates
+    q_ref (nb, 6), the static equilibrium [m]."""
+    ropes, x = rope_state(jnp.asarray(q_ref), jnp.zeros_like(jnp.asarray(q_ref)), model)[:2]
+    return np.asarray(smooth_ramp(x, ropes.smoothing))
+
+
+def rope_columns(model, q, v, q_ref=None):
     """{kind: (G, nr)} of the connector's terms along states (G, nb, 6) (module doc); ``v0`` is a tenth of the
     rate's standard deviation, as for the per-float ``tanh(v/v0)`` term. A constant splits into its taut and slack
-    parts (a constant column beside the taut one would be collinear with it on a rope that never goes slack)."""
+    parts (a constant column beside the taut one would be collinear with it on a rope that never goes slack). With
+    ``q_ref`` (the static equilibrium), the extension column is taken about its value there while taut, so that a
+    steady extra tension is the taut term's alone (module doc)."""
     ropes = model.element("ropes")
     x, rate, tension, taut = rope_signals(model, q, v)
     v0 = 0.1 * float(np.std(rate)) + 1e-12
-    return {"taut": taut, "extension": np.asarray(smooth_ramp(jnp.asarray(x), ropes.smoothing)),
+    ref = 0.0 if q_ref is None else static_ramp(model, q_ref)
+    return {"taut": taut, "extension": np.asarray(smooth_ramp(jnp.asarray(x), ropes.smoothing)) - ref * taut,
             "rate": rate * taut, "T tanh(v/v0)": tension * np.tanh(rate / v0), "slack": 1.0 - taut}
+
+
+def steady_observation(model, q_ref) -> dict:
+    """{kind: O (nr, nr)} for the steady kinds (``taut``, ``slack``): O[i, r] is the change of rope i's recorded
+    tension at the static equilibrium per newton of rope r's coefficient (module doc). The floats' shift is the
+    implicit function theorem's, -K^-1 dF/dc, with K the whole system's static stiffness at ``q_ref``."""
+    from ..sim._statics import static_residual
+
+    ropes, nb = model.element("ropes"), model.n_bodies
+    qf, c0 = jnp.asarray(q_ref).reshape(-1), jnp.zeros(len(ropes.rope_names))
+
+    def parts(qf, c, kind):
+        q = qf.reshape(nb, 6)
+        _, _, _, tension, taut, unit, ra, rb = rope_state(q, jnp.zeros_like(q), model)
+        dt = c * (taut if kind == "taut" else 1.0 - taut)
+        return static_residual(qf, model) + ropes.end_loads(dt[:, None] * unit, ra, rb, nb).reshape(-1), tension + dt
+
+    out = {}
+    for kind in ("taut", "slack"):
+        def force(qf, c):
+            return parts(qf, c, kind)[0]
+
+        def recorded(qf, c):
+            return parts(qf, c, kind)[1]
+
+        shift = -jnp.linalg.solve(jax.jacfwd(force, 0)(qf, c0), jax.jacfwd(force, 1)(qf, c0))
+        out[kind] = np.asarray(jax.jacfwd(recorded, 1)(qf, c0) + jax.jacfwd(recorded, 0)(qf, c0) @ shift)
+    return out
 
 
 def _design(columns, kinds, nr):
@@ -165,17 +219,31 @@ def _words(kind, coef, stiffness, names):
     return words
 
 
-def name_tension(runs, stiffness, names, *, threshold: float = 0.05, spread: float = RUN_SPREAD) -> list:
+def _seen_words(seen, names):
+    """A steady extra tension named by what the records see (module doc): the largest changes, strongest first."""
+    order = [r for r in np.argsort(-np.abs(seen)) if abs(seen[r]) >= 0.3 * np.max(np.abs(seen))]
+    listed = ", ".join(f"{_si(float(seen[r]), 'N')} in {names[r]}" for r in order[:6])
+    more = f" and {len(order) - 6} more ropes" if len(order) > 6 else ""
+    return (f"{ROPE_KINDS['taut'][0]} (rope lengths other than the model's), which changes the recorded tensions by "
+            f"{listed}{more}; the ropes and lines are statically indeterminate, so which ropes carry it is not "
+            f"determined")
+
+
+def name_tension(runs, stiffness, names, *, threshold: float = 0.05, spread: float = RUN_SPREAD,
+                 observe: dict | None = None) -> list:
     """Name the learned extra tension: terms (strongest first) of a per-rope regression onto :data:`ROPE_KINDS`.
 
     Args:
         runs: per training run ``(dT (G, nr), {kind: (G, nr)})``, from :meth:`LearnedRopeTension.raw` and
             :func:`rope_columns` along the trained model's trajectory.
         stiffness: (nr,) the ropes' spring rates [N/m] (to read a steady extra tension as a length error).
+        observe: {kind: O (nr, nr)} of :func:`steady_observation`: a steady kind's runs are compared on what the
+            records see of it, O c, and the taut term is named by it (module doc).
     Returns ``[{"kind", "dof": "rope", "value", "per_rope", "share", "per_run", "consistent", "words"}]``, each
     term's share of the learned tension's square sum, ``value`` its mean over the ropes that carry it, and
     ``consistent`` when every training run's own refit gives each of those ropes' coefficients the joint sign
-    within ``spread`` of the joint value.
+    within ``spread`` of the joint value. A term compared on O c has ``seen`` (nr,) [N], and ``value`` and
+    ``per_run`` are its largest change.
     """
     nr = len(names)
     kinds = list(ROPE_KINDS)
@@ -197,13 +265,21 @@ def name_tension(runs, stiffness, names, *, threshold: float = 0.05, spread: flo
         if not np.any(block):
             continue
         share = float(np.sum((X[:, a * nr:(a + 1) * nr] @ block) ** 2)) / total
-        big = np.abs(block) >= 0.3 * np.max(np.abs(block))
-        runs_big = [c[a * nr:(a + 1) * nr][big] for c in per_run]
-        consistent = all(bool(np.all((np.sign(c) == np.sign(block[big])) & (np.abs(c - block[big]) <= spread * np.abs(block[big]))))
-                         for c in runs_big)
-        terms.append({"kind": kind, "dof": "rope", "value": float(np.mean(block[big])), "per_rope": block.tolist(),
-                      "share": share, "per_run": [float(np.mean(c)) for c in runs_big], "consistent": consistent,
-                      "words": _words(kind, block, stiffness, names)})
+        seen_map = (observe or {}).get(kind)
+        joint = block if seen_map is None else seen_map @ block
+        runs_all = [c[a * nr:(a + 1) * nr] if seen_map is None else seen_map @ c[a * nr:(a + 1) * nr] for c in per_run]
+        big = np.abs(joint) >= 0.3 * np.max(np.abs(joint))
+        consistent = all(bool(np.all((np.sign(c[big]) == np.sign(joint[big]))
+                                     & (np.abs(c[big] - joint[big]) <= spread * np.abs(joint[big])))) for c in runs_all)
+        term = {"kind": kind, "dof": "rope", "value": float(np.mean(block[big])), "per_rope": block.tolist(),
+                "share": share, "per_run": [float(np.mean(c[big])) for c in runs_all], "consistent": consistent,
+                "words": _words(kind, block, stiffness, names)}
+        if seen_map is not None:
+            top = int(np.argmax(np.abs(joint)))
+            term.update(seen=joint.tolist(), value=float(joint[top]), per_run=[float(c[top]) for c in runs_all])
+            if kind == "taut":
+                term["words"] = _seen_words(joint, names)
+        terms.append(term)
     return sorted(terms, key=lambda t: -t["share"])
 
 
