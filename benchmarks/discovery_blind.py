@@ -111,8 +111,9 @@ def run_scenario(name: str, seed: int, db, array, learned_steps: int) -> dict:
                                          noise_floor=result.final["noise_floor"]).to_dict()
         # the strongest term that holds with one value in every training run (the run-dependent ones are not named)
         # (of the rope term when it alone closes more of the gap than the float term)
-        terms = (learned.get("rope_terms", []) if learned.get("primary") == "ropes" else learned["generic_terms"]) \
-            if learned else []
+        # (or of the generic terms fitted directly when they close more of it than both)
+        terms = ({"ropes": learned.get("rope_terms", []), "terms": learned.get("direct_terms", [])}
+                 .get(learned.get("primary"), learned["generic_terms"])) if learned else []
         # and the records see (dropping it from the description loses some of what the description closes)
         unseen = ((learned or {}).get("description") or {}).get("unseen", [])
         top = next((t for t in terms if t.get("consistent", True) and t["words"] not in unseen), None)

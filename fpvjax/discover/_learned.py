@@ -245,6 +245,7 @@ class LearnedResult:
     primary: str = "floats"
     part_gap: dict = field(default_factory=dict)
     description: dict = field(default_factory=dict)
+    direct_terms: list = field(default_factory=list)
 
     def to_dict(self) -> dict:
         return {"heldout_error_before": self.heldout_error_before, "heldout_error_after": self.heldout_error_after,
@@ -252,7 +253,8 @@ class LearnedResult:
                 "validation_loss": self.validation_loss, "library_r2": self.library_r2, "full_r2": self.full_r2,
                 "terms": self.terms, "generic_terms": self.generic_terms, "library_terms": self.library_terms,
                 "named": self.named, "summary": self.summary, "stopped": self.stopped, "rope_terms": self.rope_terms,
-                "primary": self.primary, "part_gap": self.part_gap, "description": self.description}
+                "primary": self.primary, "part_gap": self.part_gap, "description": self.description,
+                "direct_terms": self.direct_terms}
 
 
 #: A training loss this many times the lowest so far is a diverging step (module doc).
@@ -344,7 +346,7 @@ def _heldout(problem, held, u, learned):
 def learned_correction(problem, current, held, *, width: int = 16, depth: int = 2, steps: int = 80,
                        learning_rate: float = 1e-2, clip: float = 1.0, ridge: float = 1e-4, validation: float = 0.25,
                        patience: int = 10, seed: int = 0, noise_floor: float | None = None, connectors: bool = True,
-                       progress: bool = False) -> LearnedResult:
+                       direct_fit: bool = True, progress: bool = False) -> LearnedResult:
     """Train the learned terms on the training runs at the current fit, evaluate them held out, and name them
     (module doc).
 
@@ -355,7 +357,9 @@ def learned_correction(problem, current, held, *, width: int = 16, depth: int = 
 
     Args: clip: gradient global-norm limit (on the normalised loss); ridge: weight of the force penalty; validation:
         fraction at the end of every training record held back for early stopping; patience: steps without a better
-        validation loss before stopping; noise_floor: for the gap closed; connectors: add the per-rope term."""
+        validation loss before stopping; noise_floor: for the gap closed; connectors: add the per-rope term;
+        direct_fit: also fit the generic terms directly (:mod:`fpvjax.discover._direct`), named when they close
+        more of the held-out gap than the learned terms."""
     from ._described import check_description, description_sentence
     from ._learned_ropes import name_tension, rope_columns, rope_part, steady_observation
 
@@ -384,6 +388,14 @@ def learned_correction(problem, current, held, *, width: int = 16, depth: int = 
         part_gap = {"floats": gap_of(after), "ropes": gap_of(after_ropes)}
         if part_gap["ropes"] > part_gap["floats"]:
             primary, learned, after, history, vhistory, stopped = "ropes", alone, after_ropes, h2, v2, s2
+    direct = None
+    if direct_fit and held is not None:  # the generic terms fitted directly through the simulation (._direct)
+        from ._direct import direct_part
+
+        direct = direct_part(problem, current, held, u, q_ref, floor)
+        part_gap = {"floats": gap_of(after), **part_gap, "terms": gap_of(direct["after"])}
+        if direct["terms"] and part_gap["terms"] > gap_of(after):
+            primary, after = "terms", direct["after"]
     per_run, rope_runs = [], []  # per training run: (force, library, generic, DOF of each row); (dT, rope columns)
     qs, vs = [], []  # the training runs' states
     for k in problem.train_runs:
@@ -410,12 +422,19 @@ def learned_correction(problem, current, held, *, width: int = 16, depth: int = 
     text = f"held-out error {before:.4g} -> {after:.4g}" if held is not None else "no held-out runs"
     if math.isfinite(floor):
         text += f", {100 * gap:.0f} % of the gap to the noise floor {floor:.3g} closed"
-    if part_gap:
+    if "ropes" in part_gap:
         text += (f"; trained alone, the rope term closes {100 * part_gap['ropes']:.0f} % and the float term "
                  f"{100 * part_gap['floats']:.0f} %")
+    if "terms" in part_gap:
+        text += f"; the generic terms fitted directly close {100 * part_gap['terms']:.0f} %"
     if named["named"] and primary == "floats":
         summary = (f"The learned correction ({text}) is explained by the library: {named['named'].split(' (')[0]} "
                    f"(R^2 = {named['library_r2']:.2f}, coefficients inside their physical ranges); add it and rerun.")
+    elif primary == "terms":
+        chosen = direct["terms"]
+        qs, vs = direct["qs"], direct["vs"]
+        summary = (f"The missing effect is not in the library: fitted directly through the simulation ({text}), it is "
+                   f"{', with '.join(t['words'] for t in chosen)}.")
     elif primary == "ropes":
         strong = [t for t in rope_terms if t["share"] >= 0.02]
         chosen = [t for t in strong if t["consistent"]][:2]
@@ -441,4 +460,5 @@ def learned_correction(problem, current, held, *, width: int = 16, depth: int = 
     terms = {f"{t['kind']} ({t['dof']})": t["value"] for t in named["generic_terms"]}
     return LearnedResult(before, after, history, vhistory, named["library_r2"], named["full_r2"], terms,
                          named["named"] if library_named else None, summary, floor, gap, named["generic_terms"],
-                         named["library_terms"], stopped, rope_terms, primary, part_gap, description)
+                         named["library_terms"], stopped, rope_terms, primary, part_gap, description,
+                         [] if direct is None else [{k: v for k, v in t.items()} for t in direct["terms"]])
