@@ -137,15 +137,12 @@ def direct_terms(problem, current, held, u, q_ref, v0, floor: float) -> dict:
     return {"terms": terms, "misfit": rss, "element": lambda drive: element(matrix, drive)}
 
 
-def direct_part(problem, current, held, u, q_ref, floor: float) -> dict:
+def direct_part(problem, current, held, u, q_ref, floor: float, states) -> dict:
     """:func:`direct_terms` at the base model's own velocity scales, with the chosen terms simulated on the held-out
-    runs: its dict plus ``after`` (held-out error with them), ``qs``, ``vs`` (the training runs' base states, for the
-    description check's ``v0``)."""
+    runs: its dict plus ``after`` (held-out error with them), ``qs``, ``vs`` (the training runs' base states
+    ``states`` [(q, v)], for the description check's ``v0``)."""
     from ._described import described_heldout, v_scales
-    from ._learned import _trajectory, learned_force
 
-    neutral = (learned_force(problem.base_model.n_bodies, q_ref), None)
-    states = [_trajectory(u, problem.kernels[k], neutral, problem.drives[k])[1:3] for k in problem.train_runs]
     qs, vs = [q for q, _ in states], [v for _, v in states]
     out = direct_terms(problem, current, held, u, q_ref, v_scales(vs), floor)
     after = described_heldout(problem, held, u, lambda drive: (out["element"](drive),)) if out["terms"] else held.error

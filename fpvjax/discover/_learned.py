@@ -42,7 +42,7 @@ from __future__ import annotations
 import logging
 import math
 import sys
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 
 import equinox as eqx
 import jax
@@ -248,13 +248,7 @@ class LearnedResult:
     direct_terms: list = field(default_factory=list)
 
     def to_dict(self) -> dict:
-        return {"heldout_error_before": self.heldout_error_before, "heldout_error_after": self.heldout_error_after,
-                "noise_floor": self.noise_floor, "gap_closed": self.gap_closed, "training_loss": self.training_loss,
-                "validation_loss": self.validation_loss, "library_r2": self.library_r2, "full_r2": self.full_r2,
-                "terms": self.terms, "generic_terms": self.generic_terms, "library_terms": self.library_terms,
-                "named": self.named, "summary": self.summary, "stopped": self.stopped, "rope_terms": self.rope_terms,
-                "primary": self.primary, "part_gap": self.part_gap, "description": self.description,
-                "direct_terms": self.direct_terms}
+        return {f.name: getattr(self, f.name) for f in fields(self)}
 
 
 #: A training loss this many times the lowest so far is a diverging step (module doc).
@@ -366,8 +360,10 @@ def learned_correction(problem, current, held, *, width: int = 16, depth: int = 
     u = jnp.asarray(current.x[: problem.n_params])
     k0 = problem.train_runs[0]
     q_ref = _base_equilibrium(u, problem.kernels[k0])
-    ropes = rope_part(problem, u, q_ref, width=width, depth=depth, seed=seed) if connectors else None
     body = learned_force(problem.base_model.n_bodies, q_ref, width=width, depth=depth, seed=seed)
+    base = [_trajectory(u, problem.kernels[k], (body, None), problem.drives[k]) for k in problem.train_runs]  # neutral
+    ropes = rope_part(problem, (base[0][1], base[0][2], base[0][5]), width=width, depth=depth, seed=seed) \
+        if connectors else None
     kw = dict(steps=steps, learning_rate=learning_rate, clip=clip, ridge=ridge, validation=validation,
               patience=patience, progress=progress)
     # Each term trained alone, the other neutral: trained together, the rope term took part of the steady wind's
@@ -392,7 +388,7 @@ def learned_correction(problem, current, held, *, width: int = 16, depth: int = 
     if direct_fit and held is not None:  # the generic terms fitted directly through the simulation (._direct)
         from ._direct import direct_part
 
-        direct = direct_part(problem, current, held, u, q_ref, floor)
+        direct = direct_part(problem, current, held, u, q_ref, floor, [(b[1], b[2]) for b in base])
         part_gap = {"floats": gap_of(after), **part_gap, "terms": gap_of(direct["after"])}
         if direct["terms"] and part_gap["terms"] > gap_of(after):
             primary, after = "terms", direct["after"]

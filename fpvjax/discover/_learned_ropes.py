@@ -283,15 +283,11 @@ def name_tension(runs, stiffness, names, *, threshold: float = 0.05, spread: flo
     return sorted(terms, key=lambda t: -t["share"])
 
 
-def rope_part(problem, u, q_ref, *, width, depth, seed):
-    """The neutral rope term, its inputs scaled by the ropes' signals along the current model's first training run
-    (None when the model has no ropes)."""
-    from ._learned import _trajectory, learned_force
-
+def rope_part(problem, base, *, width, depth, seed):
+    """The neutral rope term, its inputs scaled by the ropes' signals along ``base`` (states q, v and the model of
+    the current model's first training run); None when the model has no ropes."""
     if not any(e.name == "ropes" for e in problem.base_model.forces):
         return None
-    k0 = problem.train_runs[0]
-    neutral = (learned_force(problem.base_model.n_bodies, q_ref, width=width, depth=depth, seed=seed), None)
-    _, q, v, _, _, model = _trajectory(u, problem.kernels[k0], neutral, problem.drives[k0])
+    q, v, model = base
     scales = trajectory_scales(model, q, v)
     return learned_rope_tension(len(model.element("ropes").rope_names), scales, width=width, depth=depth, seed=seed + 1)
