@@ -405,6 +405,7 @@ def test_discover_cli_finds_hidden_pulley_friction(db, tmp_path, capsys):
 CLI_CANDIDATES = ("drag_surge", "pulley_friction", "rope_slack")
 
 
+@pytest.mark.slow  # about 55 s; the CLI wiring stays in the default suite (test_discover_cli_passes_its_workflow_options)
 def test_no_hidden_effect_no_discovery_through_the_cli(db, tmp_path, capsys):
     """Truth = the base model: no candidate earns its parameters.  Run as ``fpvjax discover --json --report``: the
     documented keys, no step, the report written."""
@@ -434,6 +435,7 @@ def test_no_hidden_effect_no_discovery_through_the_cli(db, tmp_path, capsys):
           f"predicts {best['score']:.4g}; white {d['final']['residual_white']}")
 
 
+@pytest.mark.slow  # about 70 s; the narrow basis is opt-in (DiscoveryProblem.fit_width)
 def test_a_fits_narrow_sensitivity_equals_the_full_jacobians_columns(db):
     """A fit computes the tangents of its freed entries only (a basis of FIT_WIDTH columns, the rest zero); they are
     the full Jacobian's columns, and a full evaluation at the same point serves any narrow request from the cache."""

@@ -22,6 +22,7 @@ def nonlinear_record(db):
                       db=db, model=case_model(None, CASE, db=db, wave_loads="nonlinear")[0])
 
 
+@pytest.mark.slow  # about a minute (its nonlinear record and the simulation it is compared with)
 def test_a_synthetic_nonlinear_record_is_the_simulated_nonlinear_response(db, nonlinear_record):
     """The record of a nonlinear truth equals ``run_case`` of the same model (which binds the field itself) on the
     record's clock, to the truth solver's tolerance; the linear model's response differs by far more."""
@@ -53,10 +54,11 @@ def test_calibration_with_the_nonlinear_wave_loads_fits_a_nonlinear_record(db, n
     assert fits["linear"].loss_final > 100 * fits["nonlinear"].loss_final, (fits["linear"].loss_final, fits["nonlinear"].loss_final)
 
 
-def test_wave_loads_with_a_given_model_is_refused(db, nonlinear_record):
+def test_wave_loads_with_a_given_model_is_refused(db):
+    record = synthesize(CASE, duration=1.0, noise_frac=0.0, db=db)  # refused before the record is read
     model, _ = case_model(None, CASE, db=db)
-    with pytest.raises(CalibrationError, match="Suggested solution"):
-        CalibrationProblem([nonlinear_record], ["damping.quadratic.surge"], model=model, db=db, wave_loads="nonlinear")
+    with pytest.raises(CalibrationError, match="together with model=.*Suggested solution"):
+        CalibrationProblem([record], ["damping.quadratic.surge"], model=model, db=db, wave_loads="nonlinear")
 
 
 @pytest.mark.slow

@@ -349,11 +349,16 @@ def learned_correction(problem, current, held, *, width: int = 16, depth: int = 
     one that closes more of the gap is the learned correction, and the one named (``primary``); ``part_gap``
     gives each term's own fraction of the gap closed.
 
-    Args: clip: gradient global-norm limit (on the normalised loss); ridge: weight of the force penalty; validation:
-        fraction at the end of every training record held back for early stopping; patience: steps without a better
-        validation loss before stopping; noise_floor: for the gap closed; connectors: add the per-rope term;
+    Args:
+        clip: gradient global-norm limit (on the normalised loss).
+        ridge: weight of the force penalty.
+        validation: fraction at the end of every training record held back for early stopping.
+        patience: steps without a better validation loss before stopping.
+        noise_floor: for the gap closed.
+        connectors: add the per-rope term.
         direct_fit: also fit the generic terms directly (:mod:`fpvjax.discover._direct`), named when they close
-        more of the held-out gap than the learned terms."""
+            more of the held-out gap than the learned terms.
+    """
     from ._described import check_description, description_sentence
     from ._learned_ropes import name_tension, rope_columns, rope_part, steady_observation
 
