@@ -3,8 +3,9 @@
 The truths are force elements in ``tests/discover_truths.py`` (out of the library) or library
 effects at magnitudes and on cases the other proofs do not use; each scenario is the blind-suite
 script's (``benchmarks/discovery_blind.py``), which also records every run for the docs table.
-All but one are ``-m slow`` (minutes each); the default suite runs the issue's own failing case
-with its one tempting candidate.
+All are ``-m slow`` (the shortest, the issue's own failing case with its one tempting candidate, is
+a whole discovery of about 90 s); the default suite holds the honesty rules' quick cases
+(``tests/test_discover_honesty.py``, ``test_discover_ropes.py``, ``test_discover_direct.py``).
 """
 
 import math

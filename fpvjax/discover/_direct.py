@@ -32,7 +32,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ..fit._kernel import residual
-from ._described import _DOFS, FLOAT_KINDS, FloatTerms, bind
+from ._described import _DOFS, FLOAT_KINDS, FloatTerms, _simulation, bind
 from ._regress import RUN_SPREAD, describe_term
 
 __all__ = ["MAX_TERMS", "MIN_DROP", "direct_terms", "select_terms"]
@@ -97,30 +97,31 @@ def _coef_matrix(chosen, values):
     return c.reshape(len(FLOAT_KINDS), 6)
 
 
+def _element(coef, drive, q_ref, v0):
+    return bind(FloatTerms(name="described", coef=coef, q_ref=jnp.asarray(q_ref), v0=jnp.asarray(v0)), drive)
+
+
+@eqx.filter_jit
+def _sensitivity(u, kernel, tau, drive, q_ref, v0):
+    """(J (n, K, 6) of the run's residual to every generic coefficient, the residual (n,) at zero), one pass."""
+    def residual_of(coef):
+        sim, _ = _simulation(u, kernel, (_element(coef, drive, q_ref, v0),))
+        r = residual(sim, tau, kernel)
+        return r, r
+
+    return jax.jacfwd(residual_of, has_aux=True)(jnp.zeros((len(FLOAT_KINDS), 6)))
+
+
 def direct_terms(problem, current, held, u, q_ref, v0, floor: float) -> dict:
     """The generic terms fitted directly (module doc): ``{"terms": [{"kind", "dof", "value", "per_run", "share",
     "consistent", "words"}], "misfit": [training rss before, after each term], "element": callable drive ->
     FloatTerms}``; ``floor`` is the held-out noise floor (an error: root of a sum of squares), scaled to the
     training runs by their number of residuals."""
-    from ._described import _simulation
-
-    zero = jnp.zeros((len(FLOAT_KINDS), 6))
-
-    def element(coef, drive):
-        return bind(FloatTerms(name="described", coef=coef, q_ref=jnp.asarray(q_ref), v0=jnp.asarray(v0)), drive)
-
     jacobians, residuals = [], []
     for k in problem.train_runs:
         kernel = problem.kernels[k]
         kernel = dataclasses.replace(kernel, settings=dataclasses.replace(kernel.settings, adjoint="forward"))
-        tau, drive = problem.tau(current.x, k), problem.drives[k]
-
-        @eqx.filter_jit
-        def run_residual(coef, kernel=kernel, tau=tau, drive=drive):
-            sim, _ = _simulation(u, kernel, (element(coef, drive),))
-            return residual(sim, tau, kernel)
-
-        r0, jac = run_residual(zero), jax.jacfwd(run_residual)(zero)
+        jac, r0 = _sensitivity(u, kernel, problem.tau(current.x, k), problem.drives[k], q_ref, v0)
         residuals.append(np.asarray(r0))
         jacobians.append(np.asarray(jac).reshape(r0.size, -1))
     n_held = sum(np.size(r) for r in held.residuals.values()) if held is not None else 0
@@ -134,7 +135,7 @@ def direct_terms(problem, current, held, u, q_ref, v0, floor: float) -> dict:
                       "share": (rss[i] - rss[i + 1]) / max(rss[0], 1e-300), "consistent": True,
                       "words": describe_term(kind, dof, float(coef[i]))})
     matrix = jnp.asarray(_coef_matrix(chosen, coef))
-    return {"terms": terms, "misfit": rss, "element": lambda drive: element(matrix, drive)}
+    return {"terms": terms, "misfit": rss, "element": lambda drive: _element(matrix, drive, q_ref, v0)}
 
 
 def direct_part(problem, current, held, u, q_ref, floor: float, states) -> dict:

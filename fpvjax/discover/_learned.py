@@ -42,7 +42,6 @@ from __future__ import annotations
 import logging
 import math
 import sys
-from dataclasses import dataclass, field, fields
 
 import equinox as eqx
 import jax
@@ -53,6 +52,7 @@ from ..model import ForceElement
 from ._drive import WaveDrive
 from ._forward import realised_model, residual
 from ._learned_ropes import GAIN_RATE
+from ._learned_result import LearnedResult
 from ._regress import R2_NAMED, name_force, per_run_consistency, stlsq
 
 __all__ = ["LearnedForce", "LearnedResult", "learned_correction", "learned_force", "stlsq", "R2_NAMED"]
@@ -223,32 +223,6 @@ def _columns(problem, kernel_index, grid, q, v, q_ref, model):
             col[:, :, j] = arr[:, :, j]
             generic[(kind, j)] = col
     return library, generic
-
-
-@dataclass
-class LearnedResult:
-    heldout_error_before: float
-    heldout_error_after: float
-    training_loss: list
-    validation_loss: list
-    library_r2: float
-    full_r2: float
-    terms: dict
-    named: str | None
-    summary: str
-    noise_floor: float = math.nan
-    gap_closed: float = 0.0
-    generic_terms: list = field(default_factory=list)
-    library_terms: dict = field(default_factory=dict)
-    stopped: str = ""
-    rope_terms: list = field(default_factory=list)
-    primary: str = "floats"
-    part_gap: dict = field(default_factory=dict)
-    description: dict = field(default_factory=dict)
-    direct_terms: list = field(default_factory=list)
-
-    def to_dict(self) -> dict:
-        return {f.name: getattr(self, f.name) for f in fields(self)}
 
 
 #: A training loss this many times the lowest so far is a diverging step (module doc).
@@ -462,4 +436,4 @@ def learned_correction(problem, current, held, *, width: int = 16, depth: int = 
     return LearnedResult(before, after, history, vhistory, named["library_r2"], named["full_r2"], terms,
                          named["named"] if library_named else None, summary, floor, gap, named["generic_terms"],
                          named["library_terms"], stopped, rope_terms, primary, part_gap, description,
-                         [] if direct is None else [{k: v for k, v in t.items()} for t in direct["terms"]])
+                         [] if direct is None else direct["terms"])

@@ -166,28 +166,20 @@ def rope_columns(model, q, v, q_ref=None):
 def steady_observation(model, q_ref) -> dict:
     """{kind: O (nr, nr)} for the steady kinds (``taut``, ``slack``): O[i, r] is the change of rope i's recorded
     tension at the static equilibrium per newton of rope r's coefficient (module doc). The floats' shift is the
-    implicit function theorem's, -K^-1 dF/dc, with K the whole system's static stiffness at ``q_ref``."""
-    from ..sim._statics import static_residual
+    implicit function theorem's, K^-1 E c, with K the whole system's static stiffness at ``q_ref``
+    (:func:`fpvjax.sim.stiffness_matrix`) and E the rope's end loads per unit extra tension."""
+    from ..sim import stiffness_matrix
 
     ropes, nb = model.element("ropes"), model.n_bodies
-    qf, c0 = jnp.asarray(q_ref).reshape(-1), jnp.zeros(len(ropes.rope_names))
-
-    def parts(qf, c, kind):
-        q = qf.reshape(nb, 6)
-        _, _, _, tension, taut, unit, ra, rb = rope_state(q, jnp.zeros_like(q), model)
-        dt = c * (taut if kind == "taut" else 1.0 - taut)
-        return static_residual(qf, model) + ropes.end_loads(dt[:, None] * unit, ra, rb, nb).reshape(-1), tension + dt
-
+    q = jnp.asarray(q_ref)
+    _, _, _, _, taut, unit, ra, rb = rope_state(q, jnp.zeros_like(q), model)
+    stiffness = jnp.asarray(stiffness_matrix(model, q))
+    tension_q = jax.jacfwd(lambda qf: rope_state(qf.reshape(nb, 6), jnp.zeros_like(q), model)[3])(q.reshape(-1))
+    ends = jax.jacfwd(lambda dt: ropes.end_loads(dt[:, None] * unit, ra, rb, nb).reshape(-1))(jnp.zeros_like(taut))
     out = {}
-    for kind in ("taut", "slack"):
-        def force(qf, c):
-            return parts(qf, c, kind)[0]
-
-        def recorded(qf, c):
-            return parts(qf, c, kind)[1]
-
-        shift = -jnp.linalg.solve(jax.jacfwd(force, 0)(qf, c0), jax.jacfwd(force, 1)(qf, c0))
-        out[kind] = np.asarray(jax.jacfwd(recorded, 1)(qf, c0) + jax.jacfwd(recorded, 0)(qf, c0) @ shift)
+    for kind, on in (("taut", taut), ("slack", 1.0 - taut)):
+        shift = jnp.linalg.solve(stiffness, ends * on[None, :])
+        out[kind] = np.asarray(jnp.diag(on) + tension_q @ shift)
     return out
 
 
